@@ -35,7 +35,8 @@ fn flight<R: Real>(c: &mut Criterion, name: &str) {
     let start = State::at_rest(R::ZERO, R::ZERO, R::from_f64(0.1));
     c.bench_function(name, |b| {
         b.iter(|| {
-            let mut ep = Episode::new(p, TaskConfig::new(Objective::Time), black_box(start)).unwrap();
+            let mut ep =
+                Episode::new(p, TaskConfig::new(Objective::Time), black_box(start)).unwrap();
             while ep.outcome().is_none() {
                 ep.step_torque(R::ZERO).unwrap();
             }

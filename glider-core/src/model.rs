@@ -354,3 +354,5 @@ impl<R: Real> State<R> {
         }
     }
 }
+
+impl core::error::Error for ParamError {}

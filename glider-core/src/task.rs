@@ -287,7 +287,11 @@ impl<R: Real> Episode<R> {
     /// # Errors
     /// An invalid task config, or a start state that is not finite or not
     /// above the ground.
-    pub fn new(params: Params<R>, task: TaskConfig<R>, start: State<R>) -> Result<Self, EpisodeError> {
+    pub fn new(
+        params: Params<R>,
+        task: TaskConfig<R>,
+        start: State<R>,
+    ) -> Result<Self, EpisodeError> {
         task.validate()?;
         let mut e = Self {
             params,
@@ -431,3 +435,5 @@ impl<R: Real> Episode<R> {
         &self.task
     }
 }
+
+impl core::error::Error for EpisodeError {}

@@ -11,7 +11,10 @@ struct Golden {
 
 fn golden_dir() -> PathBuf {
     let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    for up in [here.join("../../shared/golden"), here.join("../shared/golden")] {
+    for up in [
+        here.join("../../shared/golden"),
+        here.join("../shared/golden"),
+    ] {
         if up.is_dir() {
             return up;
         }
@@ -35,13 +38,24 @@ fn load(name: &str, landed: bool) -> Golden {
 
 /// Flies `g` with constant torque; returns the largest error of (x, y) and of
 /// all six state components over its rows, and the landing-time error.
-fn fly<R: Real>(g: &Golden, beta: f64, rho: f64, theta0: f64, tau: f64, substeps: u32) -> (f64, f64, f64) {
+fn fly<R: Real>(
+    g: &Golden,
+    beta: f64,
+    rho: f64,
+    theta0: f64,
+    tau: f64,
+    substeps: u32,
+) -> (f64, f64, f64) {
     let p = Params::<R>::new(R::from_f64(beta), R::from_f64(rho)).unwrap();
     let task = TaskConfig::<R>::new(Objective::Time).with_substeps(substeps);
     let start = State::at_rest(R::ZERO, R::ZERO, R::from_f64(theta0));
     let mut ep = Episode::new(p, task, start).unwrap();
     let (mut pos, mut all, mut dt) = (0.0f64, 0.0f64, 0.0f64);
-    let n_interval_rows = if g.landed { g.rows.len() - 1 } else { g.rows.len() };
+    let n_interval_rows = if g.landed {
+        g.rows.len() - 1
+    } else {
+        g.rows.len()
+    };
     let mut compare = |s: &State<R>, row: &[f64; 7]| {
         let a = s.cast::<f64>().to_array();
         let want = [row[1], row[2], row[3], row[4], row[5], row[6]];

@@ -1,1 +1,29 @@
-fn main() {}
+//! The `glider` command line.
+use clap::{Parser, Subcommand};
+
+mod cli;
+
+/// Learned gliding and perching: simulate, train, evaluate, export.
+#[derive(Debug, Parser)]
+#[command(name = "glider", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Fly a torque schedule open-loop and write the trajectory CSV.
+    Simulate(cli::simulate::SimulateArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Simulate(a) => cli::simulate::run(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}

@@ -1,0 +1,2 @@
+//! Subcommands of the `glider` binary, one module each.
+pub mod simulate;

@@ -1,0 +1,77 @@
+//! `glider simulate`.
+use anyhow::{bail, Result};
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+use trainer::simulate::{simulate, summary, write_csv, Schedule, SimSpec};
+
+/// Floating-point precision of a simulation.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Precision {
+    /// What flies on the microcontroller.
+    F32,
+    /// Double precision.
+    F64,
+}
+
+/// Fly a glider under a given torque schedule and write its trajectory.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Aspect ratio β = b/a, in (0, 1].
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub beta: f64,
+    /// Density ratio ρ* = ρ_s/ρ_f (> 0).
+    #[arg(long, default_value_t = 200.0, allow_negative_numbers = true)]
+    pub rho: f64,
+    /// Start position x0 (y0 = 0, at rest).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub x0: f64,
+    /// Start angle θ0 (radians).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub theta0: f64,
+    /// One torque held for the whole flight.
+    #[arg(long, conflicts_with = "torques", allow_negative_numbers = true)]
+    pub torque: Option<f64>,
+    /// A file with one torque per line, the k-th held during [0.5k, 0.5(k+1)).
+    #[arg(long)]
+    pub torques: Option<PathBuf>,
+    /// RK4 substeps per control interval Δt = 0.5.
+    #[arg(long, default_value_t = glider_core::DEFAULT_SUBSTEPS)]
+    pub substeps: u32,
+    /// Precision of the simulation.
+    #[arg(long, value_enum, default_value_t = Precision::F64)]
+    pub precision: Precision,
+    /// Ignore the task's out-of-bounds (x < −50, x > 200) and time-limit
+    /// (t > 5000) rules: fly until the ground is reached.
+    #[arg(long)]
+    pub unbounded: bool,
+    /// Output CSV: t,x,y,theta,u,v,w,tau.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `glider simulate`.
+pub fn run(a: SimulateArgs) -> Result<()> {
+    let schedule = match (&a.torque, &a.torques) {
+        (Some(t), None) => Schedule(vec![*t]),
+        (None, Some(f)) => Schedule::from_file(f)?,
+        (None, None) => Schedule(vec![0.0]),
+        (Some(_), Some(_)) => bail!("give either --torque or --torques, not both"),
+    };
+    let spec = SimSpec {
+        beta: a.beta,
+        rho: a.rho,
+        x0: a.x0,
+        theta0: a.theta0,
+        schedule,
+        substeps: a.substeps,
+        unbounded: a.unbounded,
+    };
+    let r = match a.precision {
+        Precision::F32 => simulate::<f32>(&spec)?,
+        Precision::F64 => simulate::<f64>(&spec)?,
+    };
+    let rows: Vec<Vec<f64>> = r.rows.iter().map(|r| r.to_vec()).collect();
+    write_csv(&a.out, "t,x,y,theta,u,v,w,tau", &rows)?;
+    println!("{}", summary(r.outcome, r.t, &r.end, r.energy));
+    Ok(())
+}

@@ -1,0 +1,9 @@
+//! # trainer
+//!
+//! The std side of glider: simulation from the command line, Racer training
+//! and its baselines, evaluation, export of policies in the postcard format
+//! of `policy-runtime`, experiments and plots. The `glider` binary
+//! (`src/main.rs`) is a thin command-line layer over this library.
+#![warn(missing_docs)]
+
+pub mod simulate;
