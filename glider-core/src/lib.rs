@@ -6,18 +6,7 @@
 //! (paper section 2), its RK4 integrator with located ground contact, and the
 //! task of landing at x = 100 and perching at 45° (section 3).
 //!
-//! `//!
-//! ## Cost
-//! `cargo bench -p glider-core --bench interval` on the project's 2-core
-//! x86_64 build machine (one run, noisy machine):
-//!
-//! | what | f32 | f64 |
-//! |---|---|---|
-//! | one control interval Δt = 0.5, 100 RK4 substeps | 18.8 µs | 20.9 µs |
-//! | whole passive flight from θ0 = 0.1 (121 intervals, T = 60.15) | 2.41 ms | 2.63 ms |
-//!
-//! About 47 ns per right-hand-side evaluation, most of it in libm's sin/cos.
-#![no_std]`, no allocation, no panics on data. One code path serves f32
+//! `#![no_std]`, no allocation, no panics on data. One code path serves f32
 //! (what flies on a microcontroller) and f64 (what training may use), through
 //! the [`Real`] trait; every function goes through `libm` and no code uses
 //! fused multiply-add, so the f32 results are bit-identical on a desktop and
@@ -32,6 +21,17 @@
 //! }
 //! assert!((ep.time() - 60.196152).abs() < 1e-5); // broadside fall
 //! ```
+//!
+//! ## Cost
+//! `cargo bench -p glider-core --bench interval` on the project's 2-core
+//! x86_64 build machine (one run, noisy machine):
+//!
+//! | what | f32 | f64 |
+//! |---|---|---|
+//! | one control interval Δt = 0.5, 100 RK4 substeps | 18.8 µs | 20.9 µs |
+//! | whole passive flight from θ0 = 0.1 (121 intervals, T = 60.15) | 2.41 ms | 2.63 ms |
+//!
+//! About 47 ns per right-hand-side evaluation, most of it in libm's sin/cos.
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

@@ -86,8 +86,8 @@ fn torques_file_schedule_and_f32() {
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
         .collect();
-    for k in 0..t.len() - 1 {
-        assert_eq!(t[k], 0.5 * k as f64);
+    for (k, tk) in t[..t.len() - 1].iter().enumerate() {
+        assert_eq!(*tk, 0.5 * k as f64);
     }
     assert!(t[t.len() - 1] > t[t.len() - 2] && t[t.len() - 1] <= t[t.len() - 2] + 0.5);
 }
