@@ -257,7 +257,8 @@ fn every_invalid_parameter_rejected() {
     }
     assert!(Params::new(1.0, 1e-3).is_ok());
     let base = Closure::<f64>::paper();
-    let fields: [(fn(&mut Closure<f64>) -> &mut f64, Param); 6] = [
+    type Field = fn(&mut Closure<f64>) -> &mut f64;
+    let fields: [(Field, Param); 6] = [
         (|c| &mut c.a, Param::A),
         (|c| &mut c.b, Param::B),
         (|c| &mut c.mu, Param::Mu),
