@@ -152,3 +152,30 @@ fn step_size_study() {
         prev = worst.0;
     }
 }
+
+/// The same flight in f32 and f64 from the same start: how far they drift.
+#[test]
+fn f32_and_f64_drift() {
+    fn run<R: Real>(tau: f64) -> Vec<[f64; 6]> {
+        let p = Params::<R>::new(R::from_f64(0.1), R::from_f64(200.0)).unwrap();
+        let start = State::at_rest(R::ZERO, R::ZERO, R::from_f64(0.1));
+        let mut ep = Episode::new(p, TaskConfig::new(Objective::Time), start).unwrap();
+        let mut v = vec![ep.state().cast::<f64>().to_array()];
+        while ep.outcome().is_none() && ep.time() < R::from_f64(200.0) {
+            ep.step_torque(R::from_f64(tau)).unwrap();
+            v.push(ep.state().cast::<f64>().to_array());
+        }
+        v
+    }
+    for (tau, bound) in [(0.0, 1e-4), (0.3, 3e-2)] {
+        let (a, b) = (run::<f32>(tau), run::<f64>(tau));
+        assert_eq!(a.len(), b.len());
+        let drift = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x[0] - y[0]).abs().max((x[1] - y[1]).abs()))
+            .fold(0.0f64, f64::max);
+        println!("tau {tau}: f32 vs f64 max position drift over the flight {drift:.2e}");
+        assert!(drift > 0.0 && drift < bound, "drift {drift}");
+    }
+}
