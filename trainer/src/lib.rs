@@ -6,4 +6,5 @@
 //! (`src/main.rs`) is a thin command-line layer over this library.
 #![warn(missing_docs)]
 
+pub mod plot;
 pub mod simulate;

@@ -15,12 +15,15 @@ struct Cli {
 enum Command {
     /// Fly a torque schedule open-loop and write the trajectory CSV.
     Simulate(cli::simulate::SimulateArgs),
+    /// Draw an SVG figure of a flight or of a training run's landings.
+    Plot(cli::plot::PlotArgs),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(a) => cli::simulate::run(a),
+        Command::Plot(a) => cli::plot::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,0 +1,277 @@
+//! SVG figures: a flight (x–y path over the ground, angular velocity and
+//! torque against time) and a learning curve (training landings against
+//! episodes).
+
+use plotters::prelude::*;
+use std::path::Path;
+use thiserror::Error;
+
+/// Errors while reading data for, or drawing, a figure.
+#[derive(Debug, Error)]
+pub enum PlotError {
+    /// The input CSV could not be read or parsed.
+    #[error("cannot read {path}: {msg}")]
+    Input {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        msg: String,
+    },
+    /// A column the figure needs is missing from the CSV.
+    #[error("{path} has no column {column:?} (header: {header})")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The missing column.
+        column: String,
+        /// The header found.
+        header: String,
+    },
+    /// The CSV holds no data row.
+    #[error("{0} holds no data rows")]
+    Empty(String),
+    /// Drawing failed (usually: the output cannot be written).
+    #[error("cannot draw {path}: {msg}")]
+    Draw {
+        /// The output file.
+        path: String,
+        /// The backend's message.
+        msg: String,
+    },
+}
+
+/// Reads the named columns of a CSV file as numbers (a cell that is not a
+/// number becomes NaN, so text columns such as `outcome` can be skipped).
+///
+/// # Errors
+/// The file cannot be read, or a named column is missing, or it has no rows.
+pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotError> {
+    let p = path.display().to_string();
+    let input = |msg: String| PlotError::Input {
+        path: p.clone(),
+        msg,
+    };
+    let mut rdr = csv::Reader::from_path(path).map_err(|e| input(e.to_string()))?;
+    let header = rdr.headers().map_err(|e| input(e.to_string()))?.clone();
+    let mut idx = Vec::new();
+    for n in names {
+        match header.iter().position(|h| h == *n) {
+            Some(i) => idx.push(i),
+            None => {
+                return Err(PlotError::MissingColumn {
+                    path: p,
+                    column: n.to_string(),
+                    header: header.iter().collect::<Vec<_>>().join(","),
+                })
+            }
+        }
+    }
+    let mut cols = vec![Vec::new(); names.len()];
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| input(e.to_string()))?;
+        for (c, &i) in cols.iter_mut().zip(&idx) {
+            c.push(rec.get(i).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN));
+        }
+    }
+    if cols[0].is_empty() {
+        return Err(PlotError::Empty(p));
+    }
+    Ok(cols)
+}
+
+fn range(v: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
+    let (lo, hi) = v
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+    if !lo.is_finite() {
+        return 0.0..1.0;
+    }
+    let span = (hi - lo).max(1e-9);
+    (lo - pad * span)..(hi + pad * span)
+}
+
+fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
+    move |msg| PlotError::Draw {
+        path: path.display().to_string(),
+        msg,
+    }
+}
+
+/// Draws a flight from a `t,x,y,theta,u,v,w,tau` trajectory CSV (as written
+/// by `glider simulate` and `glider eval --out`) into an SVG: the x–y path
+/// over the recessed ground with the target, w(t) and τ(t).
+///
+/// # Errors
+/// Input or drawing errors.
+pub fn trajectory_svg(csv: &Path, out: &Path, title: &str) -> Result<(), PlotError> {
+    let c = read_columns(csv, &["t", "x", "y", "w", "tau"])?;
+    let (t, x, y, w, tau) = (&c[0], &c[1], &c[2], &c[3], &c[4]);
+    let de = draw_err(out);
+    let root = SVGBackend::new(out, (900, 1000)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| de(e.to_string()))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| de(e.to_string()))?;
+    let (top, bottom) = root.split_vertically(520);
+    let (mid, low) = bottom.split_vertically(240);
+
+    let xr = range(x.iter().copied().chain([0.0, 100.0]), 0.05);
+    let yr = range(y.iter().copied().chain([0.0, -60.0]), 0.05);
+    let mut ch = ChartBuilder::on(&top)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(xr.clone(), yr)
+        .map_err(|e| de(e.to_string()))?;
+    ch.configure_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+    let gx: Vec<f64> = (0..=400)
+        .map(|i| xr.start + (xr.end - xr.start) * i as f64 / 400.0)
+        .collect();
+    ch.draw_series(LineSeries::new(
+        gx.iter().map(|&g| (g, glider_core::ground(g))),
+        BLACK.stroke_width(2),
+    ))
+    .map_err(|e| de(e.to_string()))?
+    .label("ground")
+    .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], BLACK));
+    ch.draw_series(LineSeries::new(
+        x.iter().zip(y).map(|(&a, &b)| (a, b)),
+        BLUE.stroke_width(2),
+    ))
+    .map_err(|e| de(e.to_string()))?
+    .label("centre of mass")
+    .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], BLUE));
+    ch.draw_series(std::iter::once(Circle::new(
+        (100.0, -50.0),
+        5,
+        RED.filled(),
+    )))
+    .map_err(|e| de(e.to_string()))?
+    .label("target x_G = 100")
+    .legend(|(a, b)| Circle::new((a + 10, b), 4, RED.filled()));
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+
+    let tr = range(t.iter().copied(), 0.0);
+    for (area, data, label, color) in [(&mid, w, "w", GREEN), (&low, tau, "tau", RED)] {
+        let mut ch = ChartBuilder::on(area)
+            .margin(12)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d(tr.clone(), range(data.iter().copied(), 0.05))
+            .map_err(|e| de(e.to_string()))?;
+        ch.configure_mesh()
+            .x_desc("t")
+            .y_desc(label)
+            .draw()
+            .map_err(|e| de(e.to_string()))?;
+        // Torques are held over each interval: draw them as steps.
+        let pts: Vec<(f64, f64)> = if label == "tau" {
+            t.windows(2)
+                .zip(data)
+                .flat_map(|(tt, &v)| [(tt[0], v), (tt[1], v)])
+                .collect()
+        } else {
+            t.iter().copied().zip(data.iter().copied()).collect()
+        };
+        ch.draw_series(LineSeries::new(pts, color.stroke_width(2)))
+            .map_err(|e| de(e.to_string()))?;
+    }
+    root.present().map_err(|e| de(e.to_string()))?;
+    Ok(())
+}
+
+/// Draws a learning curve from a training run's per-episode CSV (columns
+/// `episode` and `x_T`): every stochastic training landing as a dot, and the
+/// mean |x_T − 100| of the last `window` episodes on a log scale.
+///
+/// # Errors
+/// Input or drawing errors.
+pub fn learning_curve_svg(
+    csv: &Path,
+    out: &Path,
+    title: &str,
+    window: usize,
+) -> Result<(), PlotError> {
+    let c = read_columns(csv, &["episode", "x_T"])?;
+    let (ep, xt) = (&c[0], &c[1]);
+    let de = draw_err(out);
+    let root = SVGBackend::new(out, (900, 800)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| de(e.to_string()))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| de(e.to_string()))?;
+    let (top, low) = root.split_vertically(400);
+    let er = range(ep.iter().copied(), 0.0);
+    let mut ch = ChartBuilder::on(&top)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(er.clone(), range(xt.iter().copied().chain([100.0]), 0.05))
+        .map_err(|e| de(e.to_string()))?;
+    ch.configure_mesh()
+        .x_desc("episode")
+        .y_desc("x_T")
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+    ch.draw_series(
+        ep.iter()
+            .zip(xt)
+            .filter(|(_, x)| x.is_finite())
+            .map(|(&e, &x)| Circle::new((e, x), 1, BLUE.filled())),
+    )
+    .map_err(|e| de(e.to_string()))?;
+    ch.draw_series(LineSeries::new([(er.start, 100.0), (er.end, 100.0)], RED))
+        .map_err(|e| de(e.to_string()))?;
+
+    let w = window.max(1);
+    let mut mean = Vec::new();
+    let mut acc = std::collections::VecDeque::new();
+    let mut sum = 0.0;
+    for (&e, &x) in ep.iter().zip(xt) {
+        if !x.is_finite() {
+            continue;
+        }
+        let d = (x - 100.0).abs().max(1e-6);
+        acc.push_back(d);
+        sum += d;
+        if acc.len() > w {
+            sum -= acc.pop_front().unwrap_or(0.0);
+        }
+        mean.push((e, sum / acc.len() as f64));
+    }
+    let lo = mean
+        .iter()
+        .map(|m| m.1)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-4);
+    let hi = mean
+        .iter()
+        .map(|m| m.1)
+        .fold(0.0f64, f64::max)
+        .max(lo * 10.0);
+    let mut ch = ChartBuilder::on(&low)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(er, (lo * 0.8..hi * 1.2).log_scale())
+        .map_err(|e| de(e.to_string()))?;
+    ch.configure_mesh()
+        .x_desc("episode")
+        .y_desc(format!("mean |x_T - 100|, last {w}"))
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+    ch.draw_series(LineSeries::new(mean, BLUE.stroke_width(2)))
+        .map_err(|e| de(e.to_string()))?;
+    root.present().map_err(|e| de(e.to_string()))?;
+    Ok(())
+}
