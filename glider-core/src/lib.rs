@@ -48,3 +48,4 @@ pub use task::{
     features, ground, height_above_ground, origin_start, training_start, wrap_angle, Episode,
     EpisodeError, Objective, Outcome, Step, TaskConfig, N_FEATURES,
 };
+pub mod digest;
