@@ -75,9 +75,11 @@ pub fn reference_flight<R: Real>() -> (u64, u32) {
         d.state(ep.state());
         k += 1;
     }
-    let mut end = State::default();
-    end.x = ep.time();
-    end.y = ep.energy();
+    let end = State {
+        x: ep.time(),
+        y: ep.energy(),
+        ..State::default()
+    };
     d.state(&end);
     (d.value(), k)
 }
