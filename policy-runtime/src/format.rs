@@ -1,0 +1,550 @@
+//! The policy file: its fields, the validating zero-copy decoder
+//! ([`PolicyView::from_bytes`]) and the allocation-free encoder
+//! ([`encode_into`]). The byte layout is specified in
+//! `docs/policy-format.md`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::crc::crc32;
+use crate::mlp::{forward_dyn, Arch, ArchError, ShapeError};
+
+/// The first four bytes of every policy file.
+pub const MAGIC: [u8; 4] = *b"GLPF";
+
+/// The format version this crate reads and writes. Bumped whenever the
+/// bytes of a file change meaning or layout.
+pub const FORMAT_VERSION: u16 = 1;
+
+/// Longest policy name, in bytes of UTF-8.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Which cost the policy was trained to minimise (paper section 3.2).
+///
+/// Serialised as a postcard varint: `Time` = 0, `Energy` = 1.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Objective {
+    /// Time-optimal: `c_t = Δt`.
+    Time,
+    /// Energy-optimal: `c_t = τ²·Δt`.
+    Energy,
+}
+
+impl From<glider_core::Objective> for Objective {
+    fn from(o: glider_core::Objective) -> Self {
+        match o {
+            glider_core::Objective::Time => Objective::Time,
+            glider_core::Objective::Energy => Objective::Energy,
+        }
+    }
+}
+
+impl From<Objective> for glider_core::Objective {
+    fn from(o: Objective) -> Self {
+        match o {
+            Objective::Time => glider_core::Objective::Time,
+            Objective::Energy => glider_core::Objective::Energy,
+        }
+    }
+}
+
+/// The evaluation the policy was exported with: one deterministic flight
+/// (the policy mean) from the evaluation start.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// Landing position x_T.
+    pub x_t: f64,
+    /// Landing angle θ_T in **degrees**, wrapped into [0, 360).
+    pub theta_t_deg: f64,
+    /// Landing time T.
+    pub t: f64,
+    /// Energy E = Σ τ²·Δt.
+    pub e: f64,
+}
+
+/// What a user needs to trust a policy file: the body and task it was
+/// trained for, how, and how well it flew when exported.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Metadata {
+    /// Aspect ratio β.
+    pub beta: f64,
+    /// Density ratio ρ*.
+    pub rho: f64,
+    /// Time- or energy-optimal.
+    pub objective: Objective,
+    /// Control interval Δt.
+    pub dt: f64,
+    /// RK4 substeps per control interval.
+    pub substeps: u32,
+    /// Seed of the training run.
+    pub seed: u64,
+    /// Gradient steps of training.
+    pub training_steps: u64,
+    /// The evaluation at export time, if one was run.
+    pub eval: Option<Evaluation>,
+}
+
+/// Why a byte buffer is not a usable policy. Checked in the order of the
+/// variants below, so a file has exactly one reported defect.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The data ends before the structure does.
+    Truncated,
+    /// The first four bytes are not [`MAGIC`].
+    BadMagic,
+    /// The format version is not [`FORMAT_VERSION`].
+    UnsupportedVersion {
+        /// The version found in the file.
+        found: u16,
+    },
+    /// A field cannot be decoded (bad varint, enum tag, option tag, UTF-8,
+    /// more than [`MAX_HIDDEN_LAYERS`](crate::MAX_HIDDEN_LAYERS) hidden
+    /// layers, or padding that is not 0–3 zero bytes).
+    Malformed,
+    /// Bytes follow the checksum.
+    TrailingBytes {
+        /// How many.
+        extra: usize,
+    },
+    /// The CRC-32 does not match the bytes before it.
+    BadChecksum {
+        /// CRC stored in the file.
+        stored: u32,
+        /// CRC of the bytes before it.
+        computed: u32,
+    },
+    /// The name is longer than [`MAX_NAME_LEN`] bytes.
+    NameTooLong,
+    /// The architecture is not a usable network.
+    InvalidArchitecture(ArchError),
+    /// The parameter block's length is not `4 · Arch::param_count()`.
+    WrongParamCount {
+        /// f32 count the architecture needs.
+        expected: usize,
+        /// Bytes in the block.
+        found_bytes: usize,
+    },
+    /// The architecture differs from the sizes compiled into the
+    /// [`Policy`](crate::Policy) type (or a controller needs 7 inputs and at
+    /// least one output).
+    ArchitectureMismatch,
+    /// The parameter block is not 4-byte aligned in memory: align the buffer
+    /// (see [`include_policy!`](crate::include_policy) and
+    /// [`AlignedBytes`](crate::AlignedBytes)).
+    Misaligned,
+    /// A standardisation value or weight is NaN or infinite.
+    NonFinite {
+        /// Its index in the parameter block (`mean`, `scale`, weights).
+        index: usize,
+    },
+}
+
+impl core::fmt::Display for DecodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            DecodeError::Truncated => f.write_str("policy file is truncated"),
+            DecodeError::BadMagic => f.write_str("not a policy file (wrong magic)"),
+            DecodeError::UnsupportedVersion { found } => write!(
+                f,
+                "unsupported policy format version {found} (this build reads {FORMAT_VERSION})"
+            ),
+            DecodeError::Malformed => f.write_str("policy file has a malformed field"),
+            DecodeError::TrailingBytes { extra } => {
+                write!(f, "{extra} bytes follow the policy file's checksum")
+            }
+            DecodeError::BadChecksum { stored, computed } => write!(
+                f,
+                "policy file checksum mismatch (stored {stored:#010x}, computed {computed:#010x})"
+            ),
+            DecodeError::NameTooLong => {
+                write!(f, "policy name longer than {MAX_NAME_LEN} bytes")
+            }
+            DecodeError::InvalidArchitecture(e) => write!(f, "invalid architecture: {e}"),
+            DecodeError::WrongParamCount {
+                expected,
+                found_bytes,
+            } => write!(
+                f,
+                "parameter block has {found_bytes} bytes, the architecture needs {expected} f32"
+            ),
+            DecodeError::ArchitectureMismatch => {
+                f.write_str("policy architecture differs from the compiled one")
+            }
+            DecodeError::Misaligned => {
+                f.write_str("policy parameter block is not 4-byte aligned in memory")
+            }
+            DecodeError::NonFinite { index } => {
+                write!(f, "parameter {index} of the policy is not finite")
+            }
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for DecodeError {}
+
+fn map_postcard(e: postcard::Error) -> DecodeError {
+    match e {
+        postcard::Error::DeserializeUnexpectedEnd => DecodeError::Truncated,
+        _ => DecodeError::Malformed,
+    }
+}
+
+/// The fields before the padding, as serialised.
+#[derive(Serialize)]
+struct HeaderOut<'a> {
+    magic: [u8; 4],
+    version: u16,
+    arch: &'a Arch,
+    metadata: &'a Metadata,
+    name: &'a str,
+}
+
+/// The whole file, as deserialised.
+#[derive(Deserialize)]
+struct FileIn<'a> {
+    magic: [u8; 4],
+    version: u16,
+    arch: Arch,
+    metadata: Metadata,
+    #[serde(borrow)]
+    name: &'a str,
+    #[serde(borrow)]
+    pad: &'a [u8],
+    #[serde(borrow)]
+    params: &'a [u8],
+    crc: [u8; 4],
+}
+
+/// Views a 4-aligned byte slice whose length is a multiple of 4 as f32.
+fn f32_view(bytes: &[u8]) -> Result<&[f32], DecodeError> {
+    #[cfg(not(target_endian = "little"))]
+    compile_error!("policy-runtime reads f32 in place and supports little-endian targets only");
+    if bytes.as_ptr().align_offset(core::mem::align_of::<f32>()) != 0 {
+        return Err(DecodeError::Misaligned);
+    }
+    if bytes.len() % 4 != 0 {
+        // Unreachable after the parameter-count check; kept so the cast
+        // below stands on its own.
+        return Err(DecodeError::Malformed);
+    }
+    // SAFETY: the pointer is non-null and aligned for f32 (checked above),
+    // `bytes.len() / 4` f32 cover exactly the bytes of `bytes`, which are
+    // initialised and immutably borrowed for the returned lifetime; every
+    // bit pattern is a valid f32; and on a little-endian target (enforced at
+    // compile time) the in-memory f32 equals `f32::from_le_bytes` of its four
+    // bytes, which is what the format stores.
+    Ok(unsafe { core::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), bytes.len() / 4) })
+}
+
+/// A validated policy whose sizes are known at run time, borrowing its
+/// parameters from the file's bytes (zero-copy).
+///
+/// Obtained from [`PolicyView::from_bytes`]; after that, inference only fails
+/// on caller-supplied slices of the wrong length ([`ShapeError`]).
+#[derive(Clone, Debug)]
+pub struct PolicyView<'a> {
+    arch: Arch,
+    metadata: Metadata,
+    name: &'a str,
+    params: &'a [f32],
+}
+
+impl<'a> PolicyView<'a> {
+    /// Decodes and validates a policy file in place.
+    ///
+    /// `bytes` must start 4-byte aligned (the encoder places the parameter
+    /// block at a file offset that is a multiple of 4); in flash use
+    /// [`include_policy!`](crate::include_policy), on a host
+    /// [`AlignedBytes`](crate::AlignedBytes).
+    ///
+    /// # Errors
+    /// The first defect found, checked in this order: [`DecodeError::Truncated`]
+    /// / [`BadMagic`](DecodeError::BadMagic) /
+    /// [`UnsupportedVersion`](DecodeError::UnsupportedVersion) from the first
+    /// fields; then the structure ([`Truncated`](DecodeError::Truncated),
+    /// [`Malformed`](DecodeError::Malformed),
+    /// [`TrailingBytes`](DecodeError::TrailingBytes)); then
+    /// [`BadChecksum`](DecodeError::BadChecksum); then the contents (name,
+    /// architecture, parameter count, alignment, finiteness).
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, DecodeError> {
+        let magic = bytes.get(..4).ok_or(DecodeError::Truncated)?;
+        if magic != MAGIC {
+            return Err(DecodeError::BadMagic);
+        }
+        let ((_, version), _) =
+            postcard::take_from_bytes::<([u8; 4], u16)>(bytes).map_err(map_postcard)?;
+        if version != FORMAT_VERSION {
+            return Err(DecodeError::UnsupportedVersion { found: version });
+        }
+        let (file, rest) = postcard::take_from_bytes::<FileIn<'a>>(bytes).map_err(map_postcard)?;
+        debug_assert_eq!(file.magic, MAGIC);
+        debug_assert_eq!(file.version, FORMAT_VERSION);
+        if !rest.is_empty() {
+            return Err(DecodeError::TrailingBytes { extra: rest.len() });
+        }
+        if file.pad.len() > 3 || file.pad.iter().any(|&b| b != 0) {
+            return Err(DecodeError::Malformed);
+        }
+        // The CRC is the last four bytes (no trailing bytes remain).
+        let covered = &bytes[..bytes.len() - 4];
+        let stored = u32::from_le_bytes(file.crc);
+        let computed = crc32(covered);
+        if stored != computed {
+            return Err(DecodeError::BadChecksum { stored, computed });
+        }
+        if file.name.len() > MAX_NAME_LEN {
+            return Err(DecodeError::NameTooLong);
+        }
+        file.arch
+            .check()
+            .map_err(DecodeError::InvalidArchitecture)?;
+        let expected = file.arch.param_count();
+        if file.params.len() != expected * 4 {
+            return Err(DecodeError::WrongParamCount {
+                expected,
+                found_bytes: file.params.len(),
+            });
+        }
+        let params = f32_view(file.params)?;
+        if let Some(index) = params.iter().position(|p| !p.is_finite()) {
+            return Err(DecodeError::NonFinite { index });
+        }
+        Ok(Self {
+            arch: file.arch,
+            metadata: file.metadata,
+            name: file.name,
+            params,
+        })
+    }
+
+    /// The network's shape.
+    pub fn arch(&self) -> &Arch {
+        &self.arch
+    }
+
+    /// Training and evaluation metadata.
+    pub fn metadata(&self) -> &Metadata {
+        &self.metadata
+    }
+
+    /// The policy's free-text name (at most [`MAX_NAME_LEN`] bytes).
+    pub fn name(&self) -> &'a str {
+        self.name
+    }
+
+    /// The whole parameter block: `mean`, `scale`, then the layers.
+    pub fn params(&self) -> &'a [f32] {
+        self.params
+    }
+
+    /// Standardisation means, one per input.
+    pub fn mean(&self) -> &'a [f32] {
+        &self.params[..self.arch.inputs()]
+    }
+
+    /// Standardisation scales (1/std), one per input.
+    pub fn scale(&self) -> &'a [f32] {
+        &self.params[self.arch.inputs()..2 * self.arch.inputs()]
+    }
+
+    /// The dense layers' weights and biases, first layer first.
+    pub fn weights(&self) -> &'a [f32] {
+        &self.params[2 * self.arch.inputs()..]
+    }
+
+    /// Runs the network: [`forward_dyn`] on this policy.
+    ///
+    /// # Errors
+    /// [`ShapeError`] if `input`, `scratch` or `output` has the wrong length
+    /// (`scratch` needs [`Arch::scratch_len`]).
+    pub fn forward(
+        &self,
+        input: &[f32],
+        scratch: &mut [f32],
+        output: &mut [f32],
+    ) -> Result<(), ShapeError> {
+        forward_dyn(&self.arch, self.params, input, scratch, output)
+    }
+}
+
+/// Why [`encode_into`] refused to write a file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// The architecture is not a usable network.
+    InvalidArchitecture(ArchError),
+    /// `mean`, `scale` or `weights` has the wrong length for the
+    /// architecture.
+    WrongParamCount,
+    /// The name is longer than [`MAX_NAME_LEN`] bytes.
+    NameTooLong,
+    /// A standardisation value or weight is NaN or infinite.
+    NonFinite {
+        /// Its index in the parameter block (`mean`, `scale`, weights).
+        index: usize,
+    },
+    /// `out` is shorter than [`encoded_len`].
+    BufferTooSmall {
+        /// Bytes the file needs.
+        needed: usize,
+    },
+}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EncodeError::InvalidArchitecture(e) => write!(f, "invalid architecture: {e}"),
+            EncodeError::WrongParamCount => {
+                f.write_str("mean, scale or weights length differs from the architecture's")
+            }
+            EncodeError::NameTooLong => write!(f, "policy name longer than {MAX_NAME_LEN} bytes"),
+            EncodeError::NonFinite { index } => {
+                write!(f, "parameter {index} of the policy is not finite")
+            }
+            EncodeError::BufferTooSmall { needed } => {
+                write!(
+                    f,
+                    "output buffer too small: the policy file needs {needed} bytes"
+                )
+            }
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for EncodeError {}
+
+/// Borrowed contents of a policy file, for [`encode_into`].
+#[derive(Clone, Copy, Debug)]
+pub struct PolicyParts<'a> {
+    /// The network's shape.
+    pub arch: &'a Arch,
+    /// Standardisation means, `arch.inputs()` of them.
+    pub mean: &'a [f32],
+    /// Standardisation scales (1/std), `arch.inputs()` of them.
+    pub scale: &'a [f32],
+    /// The dense layers' `W` (row-major `[out][in]`) and `bias`, first layer
+    /// first: `arch.weight_count()` values.
+    pub weights: &'a [f32],
+    /// Training and evaluation metadata.
+    pub metadata: &'a Metadata,
+    /// Free-text name, at most [`MAX_NAME_LEN`] bytes.
+    pub name: &'a str,
+}
+
+/// Length in bytes of postcard's varint encoding of `n`.
+fn varint_len(mut n: usize) -> usize {
+    let mut len = 1;
+    while n >= 0x80 {
+        n >>= 7;
+        len += 1;
+    }
+    len
+}
+
+fn write_varint(mut n: usize, out: &mut [u8]) -> usize {
+    let mut i = 0;
+    while n >= 0x80 {
+        out[i] = (n as u8) | 0x80;
+        n >>= 7;
+        i += 1;
+    }
+    out[i] = n as u8;
+    i + 1
+}
+
+/// Layout of an encoded file: header length, pad length, total length.
+struct Layout {
+    header: usize,
+    pad: usize,
+    params_bytes: usize,
+    total: usize,
+}
+
+fn layout(parts: &PolicyParts<'_>) -> Result<Layout, EncodeError> {
+    parts
+        .arch
+        .check()
+        .map_err(EncodeError::InvalidArchitecture)?;
+    let n_in = parts.arch.inputs();
+    if parts.mean.len() != n_in
+        || parts.scale.len() != n_in
+        || parts.weights.len() != parts.arch.weight_count()
+    {
+        return Err(EncodeError::WrongParamCount);
+    }
+    if parts.name.len() > MAX_NAME_LEN {
+        return Err(EncodeError::NameTooLong);
+    }
+    let all = parts.mean.iter().chain(parts.scale).chain(parts.weights);
+    if let Some(index) = all.clone().position(|p| !p.is_finite()) {
+        return Err(EncodeError::NonFinite { index });
+    }
+    let header =
+        postcard::serialize_with_flavor(&header_of(parts), postcard::ser_flavors::Size::default())
+            // The size flavour cannot fail and the header has no unsized sequences.
+            .map_err(|_| EncodeError::WrongParamCount)?;
+    let params_bytes = parts.arch.param_count() * 4;
+    // Offset of the first parameter byte with no padding: header, the pad
+    // field's one-byte length, the parameter block's varint length.
+    let unpadded = header + 1 + varint_len(params_bytes);
+    let pad = (4 - unpadded % 4) % 4;
+    let total = unpadded + pad + params_bytes + 4;
+    Ok(Layout {
+        header,
+        pad,
+        params_bytes,
+        total,
+    })
+}
+
+fn header_of<'a>(parts: &PolicyParts<'a>) -> HeaderOut<'a> {
+    HeaderOut {
+        magic: MAGIC,
+        version: FORMAT_VERSION,
+        arch: parts.arch,
+        metadata: parts.metadata,
+        name: parts.name,
+    }
+}
+
+/// Length in bytes of the file [`encode_into`] writes for `parts`.
+///
+/// # Errors
+/// As [`encode_into`], except [`EncodeError::BufferTooSmall`].
+pub fn encoded_len(parts: &PolicyParts<'_>) -> Result<usize, EncodeError> {
+    Ok(layout(parts)?.total)
+}
+
+/// Writes the policy file for `parts` into the start of `out`, without
+/// allocating, and returns its length. The bytes are exactly those
+/// `docs/policy-format.md` describes.
+///
+/// # Errors
+/// [`EncodeError`] if the parts are inconsistent or not finite, the name is
+/// too long, or `out` is shorter than [`encoded_len`].
+pub fn encode_into(parts: &PolicyParts<'_>, out: &mut [u8]) -> Result<usize, EncodeError> {
+    let l = layout(parts)?;
+    let out = out
+        .get_mut(..l.total)
+        .ok_or(EncodeError::BufferTooSmall { needed: l.total })?;
+    let header = postcard::to_slice(&header_of(parts), out)
+        .map_err(|_| EncodeError::BufferTooSmall { needed: l.total })?
+        .len();
+    debug_assert_eq!(header, l.header);
+    let mut at = header;
+    at += write_varint(l.pad, &mut out[at..]);
+    out[at..at + l.pad].fill(0);
+    at += l.pad;
+    at += write_varint(l.params_bytes, &mut out[at..]);
+    debug_assert_eq!(at % 4, 0);
+    let all = parts.mean.iter().chain(parts.scale).chain(parts.weights);
+    for (dst, p) in out[at..at + l.params_bytes].chunks_exact_mut(4).zip(all) {
+        dst.copy_from_slice(&p.to_le_bytes());
+    }
+    at += l.params_bytes;
+    let crc = crc32(&out[..at]);
+    out[at..at + 4].copy_from_slice(&crc.to_le_bytes());
+    Ok(l.total)
+}
