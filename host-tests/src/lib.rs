@@ -11,9 +11,15 @@
 //! ```
 //!
 //! [`host_flight`] flies the same episode on the host with `glider-core` at
-//! f32 and returns the same record, so a test compares the two bit for bit.
+//! f32 and returns the same record, so a test compares the two bit for bit;
+//! [`host_policy_flight`] does so with a policy file through
+//! `policy-runtime`'s run-time-sized [`DynController`], the entry point the
+//! trainer uses (the firmware flies the compile-time-sized `Controller`).
 
 use glider_core::{origin_start, Episode, Objective, Params, State, TaskConfig};
+use policy_runtime::{
+    encode, Activation, AlignedBytes, Arch, DynController, Metadata, PolicySpec, PolicyView,
+};
 use std::fmt;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -42,13 +48,6 @@ pub const CORTEX_M7: Board = Board {
     machine: "mps2-an500",
     cpu: "cortex-m7",
 };
-
-/// β and ρ* of the glider the firmware flies (paper's headline case).
-pub const BETA: f32 = 0.1;
-/// Density ratio ρ*.
-pub const RHO: f32 = 200.0;
-/// The objective of the firmware's task.
-pub const OBJECTIVE: Objective = Objective::Time;
 
 /// The environment variable that lets a developer without QEMU skip the
 /// QEMU tests (CI installs QEMU and never sets it).
@@ -337,17 +336,46 @@ pub fn parse_flight(stdout: &str) -> Result<Flight, HarnessError> {
     Ok(Flight { taus, landing })
 }
 
-/// Flies the firmware's episode on the host: from rest at the origin, at
-/// f32, β = [`BETA`], ρ* = [`RHO`], the paper's task for [`OBJECTIVE`],
-/// with `torque(k, state)` held over interval `k`, exactly as the firmware
-/// calls `glider-core`.
+/// The body and task a flight is flown with.
+#[derive(Clone, Copy, Debug)]
+pub struct FlightSetup {
+    /// Aspect ratio β.
+    pub beta: f32,
+    /// Density ratio ρ*.
+    pub rho: f32,
+    /// Time or energy.
+    pub objective: Objective,
+    /// Control interval Δt.
+    pub dt: f32,
+    /// RK4 substeps per interval.
+    pub substeps: u32,
+}
+
+impl FlightSetup {
+    /// What the firmware flies for a policy: β, ρ*, objective, Δt and
+    /// substeps from its metadata, converted to f32 as the firmware does.
+    pub fn from_metadata(m: &Metadata) -> Self {
+        Self {
+            beta: m.beta as f32,
+            rho: m.rho as f32,
+            objective: m.objective.into(),
+            dt: m.dt as f32,
+            substeps: m.substeps,
+        }
+    }
+}
+
+/// Flies an episode on the host from rest at the origin, at f32, with
+/// `torque(k, state)` held over interval `k`, calling `glider-core` exactly
+/// as the firmware does.
 ///
 /// # Panics
-/// If glider-core refuses the paper's parameters or the episode.
-pub fn host_flight(mut torque: impl FnMut(u32, &State<f32>) -> f32) -> Flight {
-    let params = Params::<f32>::new(BETA, RHO).expect("paper parameters are valid");
-    let task = TaskConfig::<f32>::new(OBJECTIVE);
-    let mut ep = Episode::new(params, task, origin_start()).expect("origin start is valid");
+/// If glider-core refuses the setup or the episode.
+pub fn host_flight(setup: FlightSetup, mut torque: impl FnMut(u32, &State<f32>) -> f32) -> Flight {
+    let params = Params::<f32>::new(setup.beta, setup.rho).expect("valid body parameters");
+    let mut task = TaskConfig::<f32>::new(setup.objective).with_substeps(setup.substeps);
+    task.dt = setup.dt;
+    let mut ep = Episode::new(params, task, origin_start()).expect("valid task and start");
     let mut taus = Vec::new();
     let mut k = 0u32;
     while ep.outcome().is_none() {
@@ -374,6 +402,103 @@ pub fn host_flight(mut torque: impl FnMut(u32, &State<f32>) -> f32) -> Flight {
             ],
         },
     }
+}
+
+/// Flies the policy file `bytes` on the host as the firmware flies it: the
+/// body and task of its metadata, τ = [`DynController::torque`].
+///
+/// # Errors
+/// If the file is not a valid glider policy.
+pub fn host_policy_flight(bytes: &[u8]) -> Result<Flight, HarnessError> {
+    let file = AlignedBytes::new(bytes);
+    let view = PolicyView::from_bytes(file.as_bytes())
+        .map_err(|e| err(format!("policy rejected on the host: {e}")))?;
+    let setup = FlightSetup::from_metadata(view.metadata());
+    let mut ctl = DynController::new(view).map_err(|e| err(format!("not a glider policy: {e}")))?;
+    Ok(host_flight(setup, |_, s| ctl.torque(s)))
+}
+
+/// The firmware's default policy, committed in the repository and
+/// reproduced by [`test_policy_spec`] (`cargo run -p host-tests --example
+/// make-test-policy` rewrites it).
+pub fn default_policy_path() -> PathBuf {
+    firmware_dir()
+        .join("policies")
+        .join("test-7x128x128x128x1.glpf")
+}
+
+/// SplitMix64: a tiny, fully specified generator, so the test policy's
+/// weights never depend on a crate's version.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [−1, 1), a multiple of 2⁻²³.
+    fn symmetric(&mut self) -> f32 {
+        let m = (self.next_u64() >> 40) as u32; // 24 bits
+        (m as f32) * (1.0 / 8_388_608.0) - 1.0
+    }
+}
+
+/// Seed of the test policy.
+pub const TEST_POLICY_SEED: u64 = 2019;
+
+/// The untrained test policy the firmware embeds by default: the paper's
+/// network shape (7 → 128 → 128 → 128 → 1, softsign), Glorot-uniform
+/// weights from [`TEST_POLICY_SEED`] (the output layer's ×3, so that the
+/// torques reach |τ| ≈ 0.3 and the flight is far from the passive one),
+/// small biases, a plausible standardisation, and the paper's headline body
+/// (β = 0.1, ρ* = 200, time-optimal).
+///
+/// # Panics
+/// Never for these constants (the architecture is valid).
+pub fn test_policy_spec() -> PolicySpec {
+    let arch = Arch::new(7, &[128, 128, 128], Activation::Softsign, 1).expect("valid arch");
+    let mut rng = SplitMix64(TEST_POLICY_SEED);
+    let mut weights = Vec::with_capacity(arch.weight_count());
+    let n_layers = arch.layers().count();
+    for (l, (n_in, n_out)) in arch.layers().enumerate() {
+        let limit = (6.0 / (n_in + n_out) as f32).sqrt();
+        let gain = if l + 1 == n_layers { 3.0 } else { 1.0 };
+        for _ in 0..n_in * n_out {
+            weights.push(gain * limit * rng.symmetric());
+        }
+        for _ in 0..n_out {
+            weights.push(0.05 * rng.symmetric());
+        }
+    }
+    PolicySpec {
+        arch,
+        // Features (u, v, w, x, y, cos θ, sin θ).
+        mean: vec![1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0],
+        scale: vec![1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0],
+        weights,
+        metadata: Metadata {
+            beta: 0.1,
+            rho: 200.0,
+            objective: policy_runtime::Objective::Time,
+            dt: 0.5,
+            substeps: 100,
+            seed: TEST_POLICY_SEED,
+            training_steps: 0,
+            eval: None,
+        },
+        name: "test: untrained 7-128-128-128-1 softsign, seed 2019".into(),
+    }
+}
+
+/// The bytes of [`test_policy_spec`]'s file.
+///
+/// # Panics
+/// Never for the test policy (it is finite and consistent).
+pub fn test_policy_bytes() -> Vec<u8> {
+    encode(&test_policy_spec()).expect("the test policy encodes")
 }
 
 /// Compares two flights and describes every difference (empty if equal).

@@ -1,40 +1,61 @@
-//! The firmware on emulated Cortex-M4F and Cortex-M7 flies bit for bit the
-//! flight the host computes with glider-core at f32.
+//! The firmware (`firmware/qemu-cortex-m4`) on emulated Cortex-M4F and
+//! Cortex-M7 flies, bit for bit, the flight the host computes with
+//! glider-core and policy-runtime at f32; a corrupt policy, a panic and a
+//! HardFault end the emulation with a message and a non-zero exit code.
+//!
+//! Needs `qemu-system-arm` (CI installs it); `GLIDER_SKIP_QEMU=1` skips
+//! these tests on a machine without it.
 
-use glider_core::Real;
 use host_tests::{
-    build_firmware, flight_differences, host_flight, parse_flight, qemu_required, run_qemu, Board,
+    build_firmware, default_policy_path, firmware_target_dir, flight_differences,
+    host_policy_flight, parse_flight, qemu_required, run_qemu, test_policy_bytes, Board, RunOutput,
     CORTEX_M4, CORTEX_M7,
 };
+use std::path::Path;
 use std::time::Duration;
 
-const TIMEOUT: Duration = Duration::from_secs(60);
+/// Far above the ~1 s a flight takes in QEMU.
+const TIMEOUT: Duration = Duration::from_secs(120);
 
-fn schedule(k: u32) -> f32 {
-    0.5 * Real::sin(0.3 * k as f32)
+fn run(elf: &Path, board: Board) -> RunOutput {
+    let run = run_qemu(elf, board, TIMEOUT).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        !run.timed_out,
+        "{}: QEMU timed out after {TIMEOUT:?}\nstdout:\n{}",
+        board.machine, run.stdout
+    );
+    run
 }
 
 fn fly_on(board: Board) {
     let elf = build_firmware("default", None, &[]).unwrap_or_else(|e| panic!("{e}"));
-    let run = run_qemu(&elf, board, TIMEOUT).unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        !run.timed_out && run.code == Some(0),
-        "{}: exit {:?} (timed out: {})\nstdout:\n{}\nstderr:\n{}",
-        board.machine,
+    let run = run(&elf, board);
+    assert_eq!(
         run.code,
-        run.timed_out,
+        Some(0),
+        "{}: stdout:\n{}\nstderr:\n{}",
+        board.machine,
         run.stdout,
         run.stderr
     );
     let device = parse_flight(&run.stdout).unwrap_or_else(|e| panic!("{e}\n{}", run.stdout));
-    let host = host_flight(|k, _| schedule(k));
+    let policy = std::fs::read(default_policy_path()).expect("read the default policy");
+    let host = host_policy_flight(&policy).unwrap_or_else(|e| panic!("{e}"));
     let diff = flight_differences(&device, &host);
-    assert!(diff.is_empty(), "{}: {}", board.machine, diff.join("\n"));
-    eprintln!(
-        "{}: {} torques and the landing state ({}) equal the host's bit for bit",
+    assert!(
+        diff.is_empty(),
+        "{}: device and host differ:\n{}",
         board.machine,
+        diff.join("\n")
+    );
+    assert!(!device.taus.is_empty());
+    eprintln!(
+        "{} ({}): {} torques and the landing state ({}, x = {}) equal the host's bit for bit",
+        board.machine,
+        board.cpu,
         device.taus.len(),
-        device.landing.outcome
+        device.landing.outcome,
+        f32::from_bits(device.landing.bits[0])
     );
 }
 
@@ -52,10 +73,59 @@ fn cortex_m7_flies_the_host_flight_bit_for_bit() {
     }
 }
 
+#[test]
+fn committed_test_policy_is_reproducible() {
+    let committed = std::fs::read(default_policy_path()).expect("read the default policy");
+    assert!(
+        committed == test_policy_bytes(),
+        "{} differs from host_tests::test_policy_spec(); rewrite it with \
+         `cargo run -p host-tests --example make-test-policy`",
+        default_policy_path().display()
+    );
+}
+
+fn expect_rejected(name: &str, bytes: &[u8], message: &str) {
+    let dir = firmware_target_dir().join("policies");
+    std::fs::create_dir_all(&dir).expect("create the policy directory");
+    let path = dir.join(format!("{name}.glpf"));
+    std::fs::write(&path, bytes).expect("write the corrupt policy");
+    let elf = build_firmware(name, Some(&path), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let run = run(&elf, CORTEX_M4);
+    assert_eq!(run.code, Some(2), "{name}: stdout:\n{}", run.stdout);
+    assert!(
+        run.stdout
+            .contains(&format!("ERROR policy rejected: {message}")),
+        "{name}: `{message}` not printed:\n{}",
+        run.stdout
+    );
+    assert!(
+        !run.stdout.contains("TAU"),
+        "{name}: flew a rejected policy"
+    );
+}
+
+#[test]
+fn corrupt_policy_is_rejected_at_boot() {
+    if !qemu_required("corrupt_policy_is_rejected_at_boot") {
+        return;
+    }
+    let good = test_policy_bytes();
+    // One bit of one weight flipped, as a flash error would.
+    let mut flipped = good.clone();
+    let i = good.len() / 2;
+    flipped[i] ^= 0x10;
+    expect_rejected("corrupt-bitflip", &flipped, "policy file checksum mismatch");
+    // Cut short, as an interrupted flash write would.
+    expect_rejected(
+        "corrupt-truncated",
+        &good[..good.len() - 1000],
+        "policy file is truncated",
+    );
+}
+
 fn expect_failure(feature: &str, code: i32, message: &str) {
     let elf = build_firmware(feature, None, &[feature]).unwrap_or_else(|e| panic!("{e}"));
-    let run = run_qemu(&elf, CORTEX_M4, TIMEOUT).unwrap_or_else(|e| panic!("{e}"));
-    assert!(!run.timed_out, "{feature}: timed out\n{}", run.stdout);
+    let run = run(&elf, CORTEX_M4);
     assert_eq!(run.code, Some(code), "{feature}: stdout:\n{}", run.stdout);
     assert!(
         run.stdout.contains(message),

@@ -1,50 +1,90 @@
-//! Flies the glider on an emulated Cortex-M4F (QEMU `mps2-an386`) with
+//! Flies a learned glider policy on an emulated Cortex-M4F (QEMU
+//! `mps2-an386`; the same image runs on the Cortex-M7 `mps2-an500`), with
 //! `glider-core` at f32 as the plant, and prints through semihosting the
 //! bits of every torque and of the landing state.
+//!
+//! The policy file is embedded at build time (`GLIDER_POLICY=path`, see
+//! build.rs) and validated at boot by `policy-runtime`; the body and task
+//! (β, ρ*, objective, Δt, substeps) come from its metadata. The flight
+//! starts at rest at the origin; each control interval holds
+//! τ = `Controller::torque(state)` = tanhf(policy mean).
 //!
 //! Output, one record a line (hex = `f32::to_bits`, 8 digits):
 //!
 //! ```text
 //! BOOT glider-firmware
-//! TAU <k> <tau hex>
+//! POLICY <shape> <activation> <n> bytes <n> macs <name>
+//! TAU <k> <tau>
 //! LAND <outcome> <steps> <x> <y> <theta> <u> <v> <w> <T> <E>
+//! STACK <peak stack bytes>
 //! DONE
 //! ```
 //!
-//! Exit codes (semihosting `SYS_EXIT_EXTENDED`): 0 success, 3 episode
-//! error, 101 panic, 102 HardFault.
+//! Exit codes (semihosting `SYS_EXIT_EXTENDED`): 0 success, 2 policy file
+//! rejected, 3 body/task of the policy rejected by glider-core, 101 panic,
+//! 102 HardFault.
 #![no_std]
 #![no_main]
 
 mod out;
+mod stack;
 
 use cortex_m_rt::{entry, exception, ExceptionFrame};
-use glider_core::{origin_start, Episode, Objective, Params, Real, State, TaskConfig};
 
-/// Exit code when the episode cannot be set up or stepped.
-const EXIT_EPISODE: u32 = 3;
-
-/// A fixed torque schedule: τ_k = 0.5·sin(0.3·k).
-fn schedule_torque(k: u32, _state: &State<f32>) -> f32 {
-    0.5 * Real::sin(0.3 * k as f32)
+mod policy_arch {
+    include!(concat!(env!("OUT_DIR"), "/policy_arch.rs"));
 }
+use policy_arch::{FlightController, MACS, SHAPE};
+
+/// The policy file, 4-byte aligned in flash.
+static POLICY: &[u8] = policy_runtime::include_policy!(concat!(env!("OUT_DIR"), "/policy.bin"));
+
+/// Exit code for a policy file that does not validate.
+const EXIT_POLICY: u32 = 2;
+/// Exit code when glider-core refuses the policy's body or task.
+#[cfg(not(feature = "measure"))]
+const EXIT_EPISODE: u32 = 3;
 
 #[entry]
 fn main() -> ! {
+    stack::paint();
     out::line(format_args!("BOOT glider-firmware"));
     selftest_fault();
-    let params = match Params::<f32>::new(0.1, 200.0) {
-        Ok(p) => p,
-        Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR params: {e}")),
+    let ctl = match FlightController::from_bytes(POLICY) {
+        Ok(c) => c,
+        Err(e) => out::fail(EXIT_POLICY, format_args!("ERROR policy rejected: {e}")),
     };
-    let task = TaskConfig::<f32>::new(Objective::Time);
+    let policy = ctl.policy();
+    out::line(format_args!(
+        "POLICY {SHAPE} {:?} {} bytes {MACS} macs {}",
+        policy.activation(),
+        POLICY.len(),
+        policy.name()
+    ));
+    #[cfg(feature = "measure")]
+    measure::run(&ctl);
+    #[cfg(not(feature = "measure"))]
+    fly(&ctl)
+}
+
+/// Flies the episode from rest at the origin and prints the records.
+#[cfg(not(feature = "measure"))]
+fn fly(ctl: &FlightController<'_>) -> ! {
+    use glider_core::{origin_start, Episode, Params, TaskConfig};
+    let m = *ctl.policy().metadata();
+    let params = match Params::<f32>::new(m.beta as f32, m.rho as f32) {
+        Ok(p) => p,
+        Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy body: {e}")),
+    };
+    let mut task = TaskConfig::<f32>::new(m.objective.into()).with_substeps(m.substeps);
+    task.dt = m.dt as f32;
     let mut ep = match Episode::new(params, task, origin_start()) {
         Ok(ep) => ep,
-        Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR episode: {e}")),
+        Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy task: {e}")),
     };
     let mut k = 0u32;
     while ep.outcome().is_none() {
-        let tau = schedule_torque(k, ep.state());
+        let tau = ctl.torque(ep.state());
         out::line(format_args!("TAU {k} {:08x}", tau.to_bits()));
         if let Err(e) = ep.step_torque(tau) {
             out::fail(EXIT_EPISODE, format_args!("ERROR step {k}: {e}"));
@@ -65,8 +105,76 @@ fn main() -> ! {
         ep.time().to_bits(),
         ep.energy().to_bits(),
     ));
+    out::line(format_args!("STACK {}", stack::peak()));
     out::line(format_args!("DONE"));
     out::exit(0)
+}
+
+/// Marks the start of a measured region: the instructions executed between
+/// a call of `marker_start` and the next call of [`marker_end`] are counted
+/// by scripts/measure-firmware.sh.
+#[no_mangle]
+#[inline(never)]
+pub extern "C" fn marker_start() {
+    // A volatile store: a side effect, so the call is never removed, and
+    // distinct values, so the two markers are never merged into one symbol.
+    // SAFETY: the pointer is the static's own, valid and aligned.
+    unsafe { core::ptr::write_volatile(MARK.as_ptr(), 1) };
+}
+
+/// Marks the end of a measured region (see [`marker_start`]).
+#[no_mangle]
+#[inline(never)]
+pub extern "C" fn marker_end() {
+    // SAFETY: as in `marker_start`.
+    unsafe { core::ptr::write_volatile(MARK.as_ptr(), 2) };
+}
+
+static MARK: core::sync::atomic::AtomicU32 = core::sync::atomic::AtomicU32::new(0);
+
+#[cfg(feature = "measure")]
+mod measure {
+    //! One forward pass and one controller step between markers.
+    use super::{marker_end, marker_start, out, FlightController, MACS};
+    use core::hint::black_box;
+    use glider_core::{features, State};
+
+    /// A mid-flight state (so that sin, cos and the activations take their
+    /// general paths, not the shortcuts at 0).
+    fn state() -> State<f32> {
+        State {
+            x: 31.5,
+            y: -18.25,
+            theta: 2.1,
+            u: 1.3,
+            v: -0.2,
+            w: 0.15,
+        }
+    }
+
+    pub fn run(ctl: &FlightController<'_>) -> ! {
+        let s = black_box(state());
+        let obs = black_box(features(&s));
+        // Region 0: the network alone (standardisation, dense layers,
+        // hidden activations).
+        marker_start();
+        let y = ctl.policy().forward(black_box(&obs));
+        marker_end();
+        let y = black_box(y);
+        // Region 1: the whole controller step, state → torque (features,
+        // forward pass, tanhf).
+        marker_start();
+        let tau = ctl.torque(black_box(&s));
+        marker_end();
+        let tau = black_box(tau);
+        out::line(format_args!(
+            "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",
+            y[0].to_bits(),
+            tau.to_bits()
+        ));
+        out::line(format_args!("STACK {}", super::stack::peak()));
+        out::exit(0)
+    }
 }
 
 /// With the feature `selftest-panic` or `selftest-hardfault` the image
