@@ -130,7 +130,7 @@ pub enum DecodeError {
     ArchitectureMismatch,
     /// The parameter block is not 4-byte aligned in memory: align the buffer
     /// (see [`include_policy!`](crate::include_policy) and
-    /// [`AlignedBytes`](crate::AlignedBytes)).
+    /// `AlignedBytes` (feature `std`)).
     Misaligned,
     /// A standardisation value or weight is NaN or infinite.
     NonFinite {
@@ -256,7 +256,7 @@ impl<'a> PolicyView<'a> {
     /// `bytes` must start 4-byte aligned (the encoder places the parameter
     /// block at a file offset that is a multiple of 4); in flash use
     /// [`include_policy!`](crate::include_policy), on a host
-    /// [`AlignedBytes`](crate::AlignedBytes).
+    /// `AlignedBytes` (feature `std`).
     ///
     /// # Errors
     /// The first defect found, checked in this order: [`DecodeError::Truncated`]

@@ -72,9 +72,35 @@
 //! [`DecodeError::Misaligned`].
 //!
 //! ## Cost on a Cortex-M4F
-//! A 7→64→64→1 policy has 4,751 f32 of parameters (19,004 bytes), which stay
-//! in flash; RAM holds only the [`Policy`] handle (slices into the file) and
-//! the forward pass's stack buffers (`4·(IN + H1 + H2 + H3 + OUT)` bytes).
+//! Measured with `size-probe/measure.sh`: minimal `#![no_main]`
+//! `thumbv7em-none-eabihf` images (release, `opt-level = 3`, LTO, one
+//! codegen unit, `panic = "abort"`, rustc 1.95) that embed a 7→64→64→1
+//! softsign policy with [`include_policy!`], validate it, and fly it;
+//! `arm-none-eabi-size` of each, minus a baseline image that does the same
+//! volatile I/O without a policy:
+//!
+//! | image | flash | static RAM |
+//! |---|---|---|
+//! | validate only ([`Policy::from_bytes`]) | 24,056 B = 19,076 B policy file + 4,980 B decoder and CRC code | 0 |
+//! | + [`Policy::forward`] on raw inputs | 28,710 B (+4,654 B: the layer kernel for the four activations, `tanhf`) | 0 |
+//! | + [`Controller::torque`] (features, output `tanhf`) | 41,016 B (+12,306 B: `libm` `sinf`/`cosf` with their argument reduction and soft-float `f64` helpers, which glider-core's features pull in) | 0 |
+//!
+//! The policy file (4,751 f32 = 19,004 B of parameters plus 72 B of
+//! header, padding and CRC) stays in flash and is read in place: no RAM for
+//! weights. RAM is the stack only: by the frames in the disassembly, about
+//! 0.9 KB at the deepest point of the forward pass (the caller's frame
+//! holding the decoded handle, plus the 4·(7 + 64 + 64 + 1) = 544 B of
+//! activation buffers, plus the layer kernel's 112 B), up to 1.5 KB when
+//! `sinf`/`cosf` take their large-argument path. The handle itself
+//! ([`Policy`]: slices into the file, the hidden activation, the metadata)
+//! is about 150 B wherever the caller keeps it.
+//!
+//! ## Host timings
+//! `cargo bench -p policy-runtime --bench forward`, one forward pass
+//! (softsign), on this project's shared 2-core development VM (x86-64,
+//! noisy): 7→64→64→1 ≈ 3.2 µs, 7→128→128→1 ≈ 14.0 µs, 7→128→128→128→1
+//! ≈ 27.1 µs (same through [`forward_dyn`]). The one sequential accumulator
+//! that fixes the summation order bounds host speed by the add latency.
 #![no_std]
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
