@@ -15,6 +15,12 @@
 //!   linear.
 //! * `tanh` is `libm::tanhf`; `softsign(x) = x / (1 + libm::fabsf(x))`;
 //!   `relu(x) = if x > 0 { x } else { 0 }`.
+//!
+//! On `thumbv7em-none-eabihf` LLVM compiles the inner loop to `vldr`,
+//! `vldr`, `vmla.f32` per multiply-accumulate (about 3 instructions). ARMv7
+//! `VMLA` is the *chained* multiply-accumulate — the product is rounded
+//! before the add, unlike the fused `VFMA` — so it gives the same bits as
+//! the host's separate `mulss`/`addss`.
 
 use serde::{Deserialize, Serialize};
 
