@@ -6,5 +6,8 @@
 //! (`src/main.rs`) is a thin command-line layer over this library.
 #![warn(missing_docs)]
 
+pub mod eval;
+pub mod nn;
 pub mod plot;
+pub mod racer;
 pub mod simulate;

@@ -17,6 +17,10 @@ enum Command {
     Simulate(cli::simulate::SimulateArgs),
     /// Draw an SVG figure of a flight or of a training run's landings.
     Plot(cli::plot::PlotArgs),
+    /// Train a policy with Racer / ReF-ER and export it.
+    Train(cli::train::TrainArgs),
+    /// Fly a policy file deterministically and report x_T, θ_T, T, E.
+    Eval(cli::eval::EvalArgs),
 }
 
 fn main() {
@@ -24,6 +28,8 @@ fn main() {
     let result = match cli.command {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Plot(a) => cli::plot::run(a),
+        Command::Train(a) => cli::train::run(a),
+        Command::Eval(a) => cli::eval::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -1,3 +1,5 @@
 //! Subcommands of the `glider` binary, one module each.
+pub mod eval;
 pub mod plot;
 pub mod simulate;
+pub mod train;

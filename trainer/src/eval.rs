@@ -1,0 +1,249 @@
+//! Export of a trained Racer network as a `policy-runtime` policy file, and
+//! deterministic closed-loop flights through the runtime's forward pass —
+//! the same code, hence the same bits, as on the microcontroller.
+//!
+//! The exported actor is the trained network's hidden layers plus the one
+//! output row of the policy mean m(s) (V and l are training-only), with the
+//! input standardisation frozen at the start of training.
+
+use crate::racer::{Racer, OUT_M};
+use glider_core::{wrap_angle, Episode, Objective, Outcome, Params, Real, State, TaskConfig};
+use policy_runtime::{
+    encode, Activation, AlignedBytes, Arch, DynController, Evaluation, Metadata, PolicySpec,
+    PolicyView,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Why an export or an evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// Training has not started yet (no standardisation).
+    #[error("nothing to export: training has not started (no input standardisation yet)")]
+    Untrained,
+    /// A network that cannot be described as a policy file.
+    #[error("architecture: {0:?}")]
+    Arch(policy_runtime::ArchError),
+    /// The encoder refused (e.g. a non-finite weight).
+    #[error("policy encoding refused: {0:?}")]
+    Encode(policy_runtime::EncodeError),
+    /// A policy file that does not decode.
+    #[error("policy file: {0:?}")]
+    Decode(policy_runtime::DecodeError),
+    /// The policy does not take the glider's 7 features.
+    #[error("policy shape: {0:?}")]
+    Shape(policy_runtime::ShapeError),
+    /// Body or task parameters.
+    #[error("{0}")]
+    Param(String),
+    /// Reading or writing a file.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// The policy file's contents for the current network of `racer`.
+///
+/// # Errors
+/// [`EvalError::Untrained`], [`EvalError::Arch`].
+pub fn actor_spec(
+    racer: &Racer,
+    name: &str,
+    eval: Option<Evaluation>,
+) -> Result<PolicySpec, EvalError> {
+    let norm = racer.norm.as_ref().ok_or(EvalError::Untrained)?;
+    let net = &racer.net;
+    let hidden: Vec<u32> = racer.cfg.hidden.iter().map(|&h| h as u32).collect();
+    let arch = Arch::new(net.sizes[0] as u32, &hidden, Activation::Softsign, 1)
+        .map_err(EvalError::Arch)?;
+    let last = net.n_layers() - 1;
+    let mut weights = net.params[..net.layer_offset(last)].to_vec();
+    let (w, b) = net.layer(last);
+    let n_in = net.sizes[last];
+    weights.extend_from_slice(&w[OUT_M * n_in..(OUT_M + 1) * n_in]);
+    weights.push(b[OUT_M]);
+    let cfg = &racer.cfg;
+    let objective: Objective = cfg.objective.into();
+    Ok(PolicySpec {
+        arch,
+        mean: norm.mean.to_vec(),
+        scale: norm.scale.to_vec(),
+        weights,
+        metadata: Metadata {
+            beta: cfg.body_beta,
+            rho: cfg.body_rho,
+            objective: objective.into(),
+            dt: cfg.task().dt,
+            substeps: cfg.substeps,
+            seed: cfg.seed,
+            training_steps: racer.grad_steps,
+            eval,
+        },
+        name: name.chars().take(policy_runtime::MAX_NAME_LEN).collect(),
+    })
+}
+
+/// Encodes `spec` (refusing non-finite weights) into aligned bytes.
+///
+/// # Errors
+/// [`EvalError::Encode`].
+pub fn encode_spec(spec: &PolicySpec) -> Result<AlignedBytes, EvalError> {
+    let bytes = encode(spec).map_err(EvalError::Encode)?;
+    Ok(AlignedBytes::new(&bytes))
+}
+
+/// Precision of the simulated body in an evaluation (the policy is f32).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    /// f32, as the microcontroller flies it.
+    F32,
+    /// f64.
+    F64,
+}
+
+/// Result of one deterministic flight.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Flight {
+    /// How it ended (`landed`, ...).
+    pub outcome: String,
+    /// Final x.
+    pub x_t: f64,
+    /// Final θ in degrees, wrapped into [0, 360).
+    pub theta_t_deg: f64,
+    /// Flight time T.
+    pub t: f64,
+    /// Energy E = Σ τ²Δt.
+    pub e: f64,
+    /// Control intervals flown.
+    pub steps: u32,
+    /// Body precision.
+    pub precision: Precision,
+    /// Start x.
+    pub x0: f64,
+    /// Start θ (radians).
+    pub theta0: f64,
+    /// Rows `t,x,y,theta,u,v,w,tau` at each interval start and at the end.
+    #[serde(skip, default)]
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Flight {
+    /// Whether it landed within `dx` of x = 100 and `dth_deg` of 45°.
+    pub fn within(&self, dx: f64, dth_deg: f64) -> bool {
+        self.outcome == Outcome::Landed.name()
+            && (self.x_t - 100.0).abs() <= dx
+            && (self.theta_t_deg - 45.0).abs() <= dth_deg
+    }
+
+    /// The runtime's [`Evaluation`] record of this flight.
+    pub fn evaluation(&self) -> Evaluation {
+        Evaluation {
+            x_t: self.x_t,
+            theta_t_deg: self.theta_t_deg,
+            t: self.t,
+            e: self.e,
+        }
+    }
+}
+
+fn to_f32<R: Real>(s: &State<R>) -> State<f32> {
+    State {
+        x: s.x.to_f64() as f32,
+        y: s.y.to_f64() as f32,
+        theta: s.theta.to_f64() as f32,
+        u: s.u.to_f64() as f32,
+        v: s.v.to_f64() as f32,
+        w: s.w.to_f64() as f32,
+    }
+}
+
+fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Vec<f64> {
+    vec![
+        t.to_f64(),
+        s.x.to_f64(),
+        s.y.to_f64(),
+        s.theta.to_f64(),
+        s.u.to_f64(),
+        s.v.to_f64(),
+        s.w.to_f64(),
+        tau,
+    ]
+}
+
+fn fly_r<R: Real>(
+    ctl: &mut DynController<'_>,
+    objective: Objective,
+    x0: f64,
+    theta0: f64,
+    precision: Precision,
+) -> Result<Flight, EvalError> {
+    let md = *ctl.view().metadata();
+    let params = Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho))
+        .map_err(|e| EvalError::Param(e.to_string()))?;
+    let task = TaskConfig::<R>::new(objective).with_substeps(md.substeps);
+    let start = State {
+        x: R::from_f64(x0),
+        theta: R::from_f64(theta0),
+        ..State::default()
+    };
+    let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
+    let mut rows = Vec::new();
+    let outcome = loop {
+        let a = ctl.action(&to_f32(ep.state()));
+        let mut r = row(ep.time(), ep.state(), 0.0);
+        let step = ep
+            .step(R::from_f64(a as f64))
+            .map_err(|e| EvalError::Param(e.to_string()))?;
+        r[7] = step.tau.to_f64();
+        rows.push(r);
+        if let Some(o) = step.outcome {
+            break o;
+        }
+    };
+    rows.push(row(ep.time(), ep.state(), f64::NAN));
+    let s = ep.state();
+    Ok(Flight {
+        outcome: outcome.name().into(),
+        x_t: s.x.to_f64(),
+        theta_t_deg: wrap_angle(s.theta).to_f64().to_degrees(),
+        t: ep.time().to_f64(),
+        e: ep.energy().to_f64(),
+        steps: ep.steps(),
+        precision,
+        x0,
+        theta0,
+        rows,
+    })
+}
+
+/// Flies the policy in `bytes` deterministically (the policy mean, through
+/// `policy-runtime`) from rest at (x0, 0) with angle θ0, for the body, task
+/// and substeps recorded in the file.
+///
+/// # Errors
+/// A file that does not decode, or invalid parameters.
+pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<Flight, EvalError> {
+    let view = PolicyView::from_bytes(bytes).map_err(EvalError::Decode)?;
+    let objective: Objective = view.metadata().objective.into();
+    let mut ctl = DynController::new(view).map_err(EvalError::Shape)?;
+    match precision {
+        Precision::F32 => fly_r::<f32>(&mut ctl, objective, x0, theta0, precision),
+        Precision::F64 => fly_r::<f64>(&mut ctl, objective, x0, theta0, precision),
+    }
+}
+
+/// Reads a policy file into aligned bytes.
+///
+/// # Errors
+/// [`EvalError::Io`].
+pub fn read_policy(path: &Path) -> Result<AlignedBytes, EvalError> {
+    AlignedBytes::read(path).map_err(|source| EvalError::Io {
+        path: path.display().to_string(),
+        source,
+    })
+}

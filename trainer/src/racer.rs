@@ -1,0 +1,1291 @@
+//! Racer with Remember-and-Forget Experience Replay (ReF-ER), top to bottom.
+//!
+//! Paper section 3.1 (Novati, Mahadevan & Koumoutsakos 2019) and Novati &
+//! Koumoutsakos, *Remember and Forget for Experience Replay* (ICML 2019), as
+//! the reference code (smarties) runs it for the glider; `shared/FACTS.md`
+//! lists its settings, which are the defaults of [`Config`].
+//!
+//! # The pieces, in the order one training step uses them
+//! 1. **Acting.** One network maps the standardised observation s to
+//!    (V(s), l(s), m(s)); the policy is π(a|s) = N(m(s), σ²) with one learned
+//!    σ (variance = softplus of a parameter). Actions are drawn from π,
+//!    redrawn beyond ±3σ; torque τ = tanh a. Each step stores s, a, the
+//!    behaviour policy μ = (m, σ) and the reward. Starts are randomised
+//!    ([`glider_core::training_start`]).
+//! 2. **Memory.** Whole episodes, oldest removed first once more than
+//!    [`Config::memory_size`] transitions are held. Observations are
+//!    standardised with the mean and std of the memory when training starts
+//!    (after [`Config::warmup_steps`] random-policy steps), then frozen.
+//!    Rewards are divided by √(mean r²) over the memory.
+//! 3. **Q.** Q(s, a) = V(s) − ½·P(s)·((a − m)² − σ²), P = pos(l) > 0: a
+//!    quadratic advantage centred on the mean, so E_π[Q] = V.
+//! 4. **Retrace** (γ = 1), [`retrace`]: Q_ret(t) = r_t + γ·V(s_{t+1}) +
+//!    γ·min(1, ρ_{t+1})·(Q_ret(t+1) − Q(s_{t+1}, a_{t+1})); after a
+//!    terminal state the bootstrap is 0, after a truncation V(s_T). V, Q and
+//!    ρ = π/μ of a step are refreshed each time it is sampled, and its
+//!    episode's Q_ret recomputed backwards from there.
+//! 5. **Update** ([`sample_loss`]), per sampled step, with
+//!    c_max = 1 + C/(1 + a·t): if ρ > c_max or ρ < 1/c_max the step is
+//!    far-policy and gives only the gradient of (1 − β)·KL(μ‖π); otherwise
+//!    V and l get β·min(1, ρ)·(Q_ret − Q)·∇Q, the policy (m, σ) gets
+//!    β·ρ·(Q_ret − V)·∇log π plus the (1 − β)·KL(μ‖π) gradient.
+//! 6. **β** ([`update_beta`]): β ← (1 − η)β if the far-policy fraction of
+//!    the memory exceeds D, else β ← (1 − η)β + η.
+//! 7. **Adam** with L2 added to the gradient, lr/(1 + a·t); one gradient step
+//!    (a batch of B sampled steps) per environment step.
+//!
+//! The batch of one gradient step can be split over [`Config::threads`]
+//! threads; each computes its part of the gradient, and the parts are summed
+//! in thread order, so a seed and a thread count give the same bits on every
+//! run.
+
+use crate::nn::{Adam, AdamSettings, Mlp, Tape};
+use glider_core::{
+    training_start, wrap_angle, Episode, EpisodeError, Objective, Outcome, Params, TaskConfig,
+    N_FEATURES,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+
+/// What the controller minimises (the serialisable form of
+/// [`glider_core::Objective`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectiveName {
+    /// Landing time.
+    Time,
+    /// Control energy ∫τ² dt.
+    Energy,
+}
+
+impl From<ObjectiveName> for Objective {
+    fn from(o: ObjectiveName) -> Self {
+        match o {
+            ObjectiveName::Time => Objective::Time,
+            ObjectiveName::Energy => Objective::Energy,
+        }
+    }
+}
+
+/// Every setting of a training run. The defaults are the reference code's
+/// (FACTS.md) unless the field says otherwise.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    /// Time- or energy-optimal task.
+    pub objective: ObjectiveName,
+    /// Aspect ratio β of the body (0.1).
+    pub body_beta: f64,
+    /// Density ratio ρ* of the body (200).
+    pub body_rho: f64,
+    /// RK4 substeps per control interval (100).
+    pub substeps: u32,
+    /// Seed of the one random generator of the run.
+    pub seed: u64,
+    /// Hidden layer widths (3 × 128, softsign).
+    pub hidden: Vec<usize>,
+    /// Multiplier of the output layer's initial weights (0.1).
+    pub output_init_scale: f32,
+    /// Initial policy std σ (√0.2 ≈ 0.447).
+    pub init_std: f64,
+    /// Sampled steps per gradient step (256).
+    pub batch_size: usize,
+    /// Adam step size before annealing (1e-4).
+    pub learning_rate: f32,
+    /// Annealing rate a: lr/(1 + a·t) and c_max = 1 + C/(1 + a·t), t the
+    /// gradient step (2e-7).
+    pub anneal_rate: f64,
+    /// Adam β1 (0.9).
+    pub adam_beta1: f32,
+    /// Adam β2 (0.999).
+    pub adam_beta2: f32,
+    /// Adam ε (1.2e-7... the reference value, rounded to 1e-7 here).
+    pub adam_eps: f32,
+    /// L2 coefficient added to the gradient (1e-6).
+    pub l2: f32,
+    /// Replay memory size in transitions (2^19); oldest episodes go first.
+    pub memory_size: usize,
+    /// Transitions gathered with the initial policy before the first
+    /// gradient step; the observation standardisation is taken from them.
+    /// Not given in FACTS.md; 2^13 here (about 40 episodes).
+    pub warmup_steps: usize,
+    /// Gradient steps per environment step (1).
+    pub updates_per_step: f64,
+    /// Discount γ (1: episodes end by landing).
+    pub gamma: f64,
+    /// ReF-ER C: c_max = 1 + C/(1 + a·t) (1).
+    pub refer_c: f64,
+    /// ReF-ER D: target far-policy fraction of the memory (0.05).
+    pub refer_d: f64,
+    /// ReF-ER η: step of the β update (1e-4, the learning rate).
+    pub refer_eta: f64,
+    /// Threads that split each batch (deterministic for a given count).
+    pub threads: usize,
+    /// Checkpoint every this many episodes (0: only at the end).
+    pub checkpoint_every: u64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            objective: ObjectiveName::Time,
+            body_beta: 0.1,
+            body_rho: 200.0,
+            substeps: glider_core::DEFAULT_SUBSTEPS,
+            seed: 1,
+            hidden: vec![128, 128, 128],
+            output_init_scale: 0.1,
+            init_std: 0.2f64.sqrt(),
+            batch_size: 256,
+            learning_rate: 1e-4,
+            anneal_rate: 2e-7,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-7,
+            l2: 1e-6,
+            memory_size: 1 << 19,
+            warmup_steps: 1 << 13,
+            updates_per_step: 1.0,
+            gamma: 1.0,
+            refer_c: 1.0,
+            refer_d: 0.05,
+            refer_eta: 1e-4,
+            threads: 1,
+            checkpoint_every: 200,
+        }
+    }
+}
+
+/// Why training cannot go on.
+#[derive(Debug, thiserror::Error)]
+pub enum RacerError {
+    /// A setting that makes no sense; the message names it.
+    #[error("invalid config: {0}")]
+    InvalidConfig(String),
+    /// A non-finite loss, gradient or weight.
+    #[error("training diverged at gradient step {grad_step}: {what} is not finite")]
+    Diverged {
+        /// Gradient steps taken before the failure.
+        grad_step: u64,
+        /// What went non-finite.
+        what: &'static str,
+    },
+    /// The simulation refused a start or a step.
+    #[error("episode: {0}")]
+    Episode(EpisodeError),
+    /// Reading or writing a checkpoint.
+    #[error("checkpoint {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A checkpoint that does not decode.
+    #[error("checkpoint {path} does not decode: {source}")]
+    Codec {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: postcard::Error,
+    },
+}
+
+impl Config {
+    /// Refuses settings that make no sense, with a message naming the field.
+    ///
+    /// # Errors
+    /// [`RacerError::InvalidConfig`].
+    pub fn validate(&self) -> Result<(), RacerError> {
+        let bad = |m: String| Err(RacerError::InvalidConfig(m));
+        let pos = |name: &str, v: f64| -> Result<(), RacerError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(RacerError::InvalidConfig(format!(
+                    "{name} must be finite and positive, got {v}"
+                )))
+            }
+        };
+        pos("learning_rate", self.learning_rate as f64)?;
+        pos("init_std", self.init_std)?;
+        pos("adam_eps", self.adam_eps as f64)?;
+        pos("refer_c", self.refer_c)?;
+        pos("output_init_scale", self.output_init_scale as f64)?;
+        for (name, v) in [
+            ("anneal_rate", self.anneal_rate),
+            ("l2", self.l2 as f64),
+            ("updates_per_step", self.updates_per_step),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name} must be finite and non-negative, got {v}"));
+            }
+        }
+        for (name, v) in [
+            ("adam_beta1", self.adam_beta1 as f64),
+            ("adam_beta2", self.adam_beta2 as f64),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return bad(format!("{name} must lie in [0, 1), got {v}"));
+            }
+        }
+        for (name, v) in [("refer_d", self.refer_d), ("refer_eta", self.refer_eta)] {
+            if !(v > 0.0 && v < 1.0) {
+                return bad(format!("{name} must lie in (0, 1), got {v}"));
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad(format!("gamma must lie in (0, 1], got {}", self.gamma));
+        }
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(format!(
+                "hidden must be non-empty widths > 0, got {:?}",
+                self.hidden
+            ));
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size must be at least 1".into());
+        }
+        if self.batch_size > self.memory_size {
+            return bad(format!(
+                "batch_size ({}) is larger than memory_size ({})",
+                self.batch_size, self.memory_size
+            ));
+        }
+        if self.warmup_steps < self.batch_size || self.warmup_steps > self.memory_size {
+            return bad(format!(
+                "warmup_steps ({}) must lie between batch_size ({}) and memory_size ({})",
+                self.warmup_steps, self.batch_size, self.memory_size
+            ));
+        }
+        if self.threads == 0 || self.threads > 64 || self.threads > self.batch_size {
+            return bad(format!(
+                "threads must lie in 1..=min(64, batch_size), got {}",
+                self.threads
+            ));
+        }
+        self.task()
+            .validate()
+            .map_err(|e| RacerError::InvalidConfig(e.to_string()))?;
+        self.body().map(|_| ())
+    }
+
+    /// The body's parameters.
+    ///
+    /// # Errors
+    /// [`RacerError::InvalidConfig`] for an invalid β or ρ*.
+    pub fn body(&self) -> Result<Params<f64>, RacerError> {
+        Params::new(self.body_beta, self.body_rho)
+            .map_err(|e| RacerError::InvalidConfig(format!("body: {e}")))
+    }
+
+    /// The task (paper settings with [`Config::substeps`]).
+    pub fn task(&self) -> TaskConfig<f64> {
+        TaskConfig::new(self.objective.into()).with_substeps(self.substeps)
+    }
+
+    /// Layer widths of the network: 7 features in, (V, l, m) out.
+    pub fn layer_sizes(&self) -> Vec<usize> {
+        let mut s = vec![N_FEATURES];
+        s.extend_from_slice(&self.hidden);
+        s.push(N_OUTPUTS);
+        s
+    }
+}
+
+/// Network outputs: V, the advantage parameter l, the policy mean m.
+pub const N_OUTPUTS: usize = 3;
+/// Index of V(s) in the output.
+pub const OUT_V: usize = 0;
+/// Index of l(s) in the output.
+pub const OUT_L: usize = 1;
+/// Index of m(s) in the output (the row that the exported actor keeps).
+pub const OUT_M: usize = 2;
+
+/// The positive map of the advantage curvature, P = pos(l) =
+/// ½(l + √(l² + 1)) (smooth, > 0, ≈ l for large l; the reference code's
+/// map for positive outputs).
+#[inline]
+pub fn pos(l: f64) -> f64 {
+    0.5 * (l + (l * l + 1.0).sqrt())
+}
+
+/// d pos / d l.
+#[inline]
+pub fn dpos(l: f64) -> f64 {
+    0.5 * (1.0 + l / (l * l + 1.0).sqrt())
+}
+
+/// softplus(p) = ln(1 + eᵖ), computed without overflow.
+#[inline]
+pub fn softplus(p: f64) -> f64 {
+    if p > 30.0 {
+        p
+    } else {
+        p.exp().ln_1p()
+    }
+}
+
+/// The policy std for the σ parameter p: σ = √softplus(p).
+#[inline]
+pub fn sigma_of(p: f64) -> f64 {
+    softplus(p).sqrt()
+}
+
+/// dσ/dp for σ = √softplus(p).
+#[inline]
+pub fn dsigma_dp(p: f64) -> f64 {
+    let sig = 1.0 / (1.0 + (-p).exp());
+    sig / (2.0 * sigma_of(p))
+}
+
+/// The σ parameter for a given std: softplus⁻¹(σ²).
+pub fn sigma_param_for(std: f64) -> f64 {
+    (std * std).exp_m1().ln()
+}
+
+/// Log-density of N(m, σ²) at a.
+#[inline]
+pub fn log_normal(a: f64, m: f64, s: f64) -> f64 {
+    let z = (a - m) / s;
+    -0.5 * z * z - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln()
+}
+
+/// Whether a step with importance weight ρ is far-policy for c_max.
+#[inline]
+pub fn is_far(rho: f64, c_max: f64) -> bool {
+    !(rho <= c_max && rho >= 1.0 / c_max)
+}
+
+/// The ReF-ER β update for the far-policy fraction of the memory.
+#[inline]
+pub fn update_beta(beta: f64, far_fraction: f64, d: f64, eta: f64) -> f64 {
+    if far_fraction > d {
+        (1.0 - eta) * beta
+    } else {
+        (1.0 - eta) * beta + eta
+    }
+}
+
+/// One sampled step as the update sees it: the network's outputs and σ
+/// parameter now, and what the memory holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SampleIn {
+    /// V(s).
+    pub v: f64,
+    /// l(s) (raw output; P = pos(l)).
+    pub l: f64,
+    /// m(s).
+    pub m: f64,
+    /// σ parameter (σ = √softplus(p)).
+    pub sigma_p: f64,
+    /// The action taken.
+    pub a: f64,
+    /// Behaviour policy mean.
+    pub mu_m: f64,
+    /// Behaviour policy std.
+    pub mu_s: f64,
+    /// Retrace target (scaled reward units).
+    pub q_ret: f64,
+    /// ReF-ER β.
+    pub beta: f64,
+    /// ReF-ER c_max.
+    pub c_max: f64,
+}
+
+/// The update's result for one sampled step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SampleOut {
+    /// ρ = π(a|s)/μ(a|s) under the current policy.
+    pub rho: f64,
+    /// V(s) now.
+    pub v: f64,
+    /// Q(s, a) now.
+    pub q: f64,
+    /// Far-policy for c_max.
+    pub far: bool,
+    /// Value of the surrogate loss (for diagnostics and gradient checks).
+    pub loss: f64,
+    /// d loss / d V.
+    pub d_v: f64,
+    /// d loss / d l.
+    pub d_l: f64,
+    /// d loss / d m.
+    pub d_m: f64,
+    /// d loss / d σ parameter.
+    pub d_sigma_p: f64,
+}
+
+/// KL(μ‖π) for 1-D Gaussians μ = N(mu_m, mu_s²), π = N(m, s²).
+#[inline]
+pub fn kl_mu_pi(mu_m: f64, mu_s: f64, m: f64, s: f64) -> f64 {
+    (s / mu_s).ln() + (mu_s * mu_s + (mu_m - m) * (mu_m - m)) / (2.0 * s * s) - 0.5
+}
+
+/// The surrogate loss of one sampled step, with the quantities that the
+/// update holds constant (ρ, Q_ret − V in the policy gradient; m and σ inside
+/// Q) taken from `frozen`, and everything else from `live`. Its gradient with
+/// respect to `live` at `live == frozen` is what [`sample_loss`] returns; the
+/// gradient checks use it.
+pub fn surrogate(live: &SampleIn, frozen: &SampleIn) -> f64 {
+    let f = frozen;
+    let fs = sigma_of(f.sigma_p);
+    let rho = (log_normal(f.a, f.m, fs) - log_normal(f.a, f.mu_m, f.mu_s)).exp();
+    let s = sigma_of(live.sigma_p);
+    let kl = (1.0 - f.beta) * kl_mu_pi(f.mu_m, f.mu_s, live.m, s);
+    if is_far(rho, f.c_max) {
+        return kl;
+    }
+    let q = live.v - 0.5 * pos(live.l) * ((f.a - f.m).powi(2) - fs * fs);
+    let value = f.beta * rho.min(1.0) * 0.5 * (f.q_ret - q).powi(2);
+    let adv = f.q_ret - f.v;
+    let pg = -f.beta * rho * adv * log_normal(f.a, live.m, s);
+    value + pg + kl
+}
+
+/// ρ, Q and the gradient of the Racer/ReF-ER loss of one sampled step
+/// (module docs, point 5), in f64.
+pub fn sample_loss(x: &SampleIn) -> SampleOut {
+    let s = sigma_of(x.sigma_p);
+    let rho = (log_normal(x.a, x.m, s) - log_normal(x.a, x.mu_m, x.mu_s)).exp();
+    let d = x.a - x.m;
+    let p = pos(x.l);
+    let q = x.v - 0.5 * p * (d * d - s * s);
+    let far = is_far(rho, x.c_max);
+    // KL(μ‖π) gradient with respect to π's mean and std.
+    let w_kl = 1.0 - x.beta;
+    let dkl_dm = (x.m - x.mu_m) / (s * s);
+    let dkl_ds = 1.0 / s - (x.mu_s * x.mu_s + (x.mu_m - x.m).powi(2)) / (s * s * s);
+    let mut out = SampleOut {
+        rho,
+        v: x.v,
+        q,
+        far,
+        loss: w_kl * kl_mu_pi(x.mu_m, x.mu_s, x.m, s),
+        d_v: 0.0,
+        d_l: 0.0,
+        d_m: w_kl * dkl_dm,
+        d_sigma_p: 0.0,
+    };
+    let mut d_s = w_kl * dkl_ds;
+    if !far {
+        let err = x.q_ret - q;
+        let wq = x.beta * rho.min(1.0);
+        out.loss += wq * 0.5 * err * err;
+        out.d_v = -wq * err;
+        out.d_l = wq * err * 0.5 * (d * d - s * s) * dpos(x.l);
+        let c = x.beta * rho * (x.q_ret - x.v);
+        out.loss -= c * log_normal(x.a, x.m, s);
+        out.d_m -= c * d / (s * s);
+        d_s -= c * (d * d / (s * s * s) - 1.0 / s);
+    }
+    out.d_sigma_p = d_s * dsigma_dp(x.sigma_p);
+    out
+}
+
+/// Retrace targets of one episode, backwards from step `from` (inclusive)
+/// to 0: `q_ret[t] = scale·r[t] + γ·(v[t+1] + min(1, ρ[t+1])·(q_ret[t+1] − q[t+1]))`,
+/// with `q_ret[n−1] = scale·r[n−1] + γ·v_end` (`v_end` = 0 after a terminal
+/// state, V(s_T) after a truncation).
+#[allow(clippy::too_many_arguments)]
+pub fn retrace(
+    rewards: &[f32],
+    v: &[f32],
+    q: &[f32],
+    rho: &[f32],
+    v_end: f64,
+    scale: f64,
+    gamma: f64,
+    q_ret: &mut [f32],
+    from: usize,
+) {
+    let n = rewards.len();
+    if n == 0 {
+        return;
+    }
+    let from = from.min(n - 1);
+    for t in (0..=from).rev() {
+        let next = if t + 1 == n {
+            v_end
+        } else {
+            let c = (rho[t + 1] as f64).min(1.0);
+            v[t + 1] as f64 + c * (q_ret[t + 1] as f64 - q[t + 1] as f64)
+        };
+        q_ret[t] = (scale * rewards[t] as f64 + gamma * next) as f32;
+    }
+}
+
+/// Input standardisation (x − mean)·scale, frozen when training starts;
+/// f32 as in `policy-runtime`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Standardizer {
+    /// Per-feature mean.
+    pub mean: [f32; N_FEATURES],
+    /// Per-feature 1/std.
+    pub scale: [f32; N_FEATURES],
+}
+
+impl Standardizer {
+    /// Standardises one observation, exactly as the runtime does.
+    #[inline]
+    pub fn apply(&self, x: &[f32; N_FEATURES]) -> [f32; N_FEATURES] {
+        let mut o = [0.0; N_FEATURES];
+        for i in 0..N_FEATURES {
+            o[i] = (x[i] - self.mean[i]) * self.scale[i];
+        }
+        o
+    }
+}
+
+/// One stored episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StoredEpisode {
+    /// Observations s_0..s_{n−1}, then the final s_n.
+    pub obs: Vec<[f32; N_FEATURES]>,
+    /// Actions a_t.
+    pub action: Vec<f32>,
+    /// Behaviour mean at t.
+    pub mu_m: Vec<f32>,
+    /// Behaviour std at t.
+    pub mu_s: Vec<f32>,
+    /// Unscaled reward r_t.
+    pub reward: Vec<f32>,
+    /// V(s_t) when last computed.
+    pub v: Vec<f32>,
+    /// Q(s_t, a_t) when last computed.
+    pub q: Vec<f32>,
+    /// ρ_t when last computed.
+    pub rho: Vec<f32>,
+    /// Retrace target of step t (scaled units).
+    pub q_ret: Vec<f32>,
+    /// Whether s_n is terminal (landed / out of bounds) rather than truncated.
+    pub terminal: bool,
+    /// V(s_n) when the episode was stored (used after a truncation).
+    pub v_end: f32,
+}
+
+impl StoredEpisode {
+    fn len(&self) -> usize {
+        self.action.len()
+    }
+    fn refresh(&mut self, scale: f64, gamma: f64, from: usize) {
+        let v_end = if self.terminal {
+            0.0
+        } else {
+            self.v_end as f64
+        };
+        retrace(
+            &self.reward,
+            &self.v,
+            &self.q,
+            &self.rho,
+            v_end,
+            scale,
+            gamma,
+            &mut self.q_ret,
+            from,
+        );
+    }
+}
+
+/// Episodic replay memory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Memory {
+    /// Episodes, oldest first.
+    pub episodes: VecDeque<StoredEpisode>,
+    /// Transitions held.
+    pub total: usize,
+    /// Far-policy transitions held (for the c_max in force).
+    pub far: usize,
+    /// Start offset of each episode in the flat index.
+    starts: Vec<usize>,
+}
+
+impl Memory {
+    fn reindex(&mut self) {
+        self.starts.clear();
+        let mut s = 0;
+        for e in &self.episodes {
+            self.starts.push(s);
+            s += e.len();
+        }
+        self.total = s;
+    }
+    /// Episode and step of flat index `i`.
+    fn locate(&self, i: usize) -> (usize, usize) {
+        let e = self.starts.partition_point(|&s| s <= i) - 1;
+        (e, i - self.starts[e])
+    }
+    fn mean_square_reward(&self) -> f64 {
+        let mut s = 0.0;
+        for e in &self.episodes {
+            for &r in &e.reward {
+                s += r as f64 * r as f64;
+            }
+        }
+        s / self.total.max(1) as f64
+    }
+    fn count_far(&mut self, c_max: f64) {
+        self.far = self
+            .episodes
+            .iter()
+            .flat_map(|e| e.rho.iter())
+            .filter(|&&r| is_far(r as f64, c_max))
+            .count();
+    }
+}
+
+/// What one training episode did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeSummary {
+    /// Episode number (1-based).
+    pub episode: u64,
+    /// Environment steps taken in total after this episode.
+    pub env_steps: u64,
+    /// Gradient steps taken in total after this episode.
+    pub grad_steps: u64,
+    /// Final x.
+    pub x_t: f64,
+    /// Final θ wrapped into [0, 2π).
+    pub theta_t: f64,
+    /// Flight time.
+    pub t: f64,
+    /// Control energy ∫τ² dt.
+    pub e: f64,
+    /// Sum of the unscaled rewards.
+    pub ret: f64,
+    /// How it ended.
+    pub outcome: Outcome,
+}
+
+#[derive(Clone, Debug, Default)]
+struct Worker {
+    tape: Tape,
+    x: Vec<f32>,
+    d_out: Vec<f32>,
+    grad: Vec<f32>,
+    out: Vec<SampleOut>,
+    d_sigma_p: f64,
+}
+
+/// The state of a training run: network, optimiser, memory, generator and
+/// counters. It serialises whole (a checkpoint) between episodes.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Racer {
+    /// The run's settings.
+    pub cfg: Config,
+    /// The network: standardised s → (V, l, m).
+    pub net: Mlp,
+    adam: Adam,
+    /// The σ parameter (σ = √softplus(p)).
+    pub sigma_p: f32,
+    sigma_adam: Adam,
+    /// ReF-ER β.
+    pub beta_ref: f64,
+    /// Replay memory.
+    pub memory: Memory,
+    /// Input standardisation, set when training starts.
+    pub norm: Option<Standardizer>,
+    /// 1/√(mean r²) over the memory.
+    pub reward_scale: f64,
+    rng: ChaCha8Rng,
+    grad_credit: f64,
+    /// Gradient steps taken.
+    pub grad_steps: u64,
+    /// Environment steps taken.
+    pub env_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Episodes dropped because the simulation went non-finite.
+    pub dropped: u64,
+    #[serde(skip)]
+    workers: Vec<Worker>,
+    #[serde(skip)]
+    batch_idx: Vec<(usize, usize)>,
+}
+
+impl Racer {
+    /// A fresh run.
+    ///
+    /// # Errors
+    /// [`RacerError::InvalidConfig`].
+    pub fn new(cfg: Config) -> Result<Self, RacerError> {
+        cfg.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let net = Mlp::new(&cfg.layer_sizes(), cfg.output_init_scale, &mut rng);
+        let n = net.params.len();
+        Ok(Self {
+            adam: Adam::new(n),
+            sigma_p: sigma_param_for(cfg.init_std) as f32,
+            sigma_adam: Adam::new(1),
+            beta_ref: 1.0,
+            memory: Memory::default(),
+            norm: None,
+            reward_scale: 1.0,
+            rng,
+            grad_credit: 0.0,
+            grad_steps: 0,
+            env_steps: 0,
+            episodes: 0,
+            dropped: 0,
+            workers: Vec::new(),
+            batch_idx: Vec::new(),
+            net,
+            cfg,
+        })
+    }
+
+    /// The policy std σ now.
+    pub fn sigma(&self) -> f64 {
+        sigma_of(self.sigma_p as f64)
+    }
+
+    /// c_max now.
+    pub fn c_max(&self) -> f64 {
+        1.0 + self.cfg.refer_c / (1.0 + self.cfg.anneal_rate * self.grad_steps as f64)
+    }
+
+    /// Far-policy fraction of the memory.
+    pub fn far_fraction(&self) -> f64 {
+        self.memory.far as f64 / self.memory.total.max(1) as f64
+    }
+
+    /// The network's (V, l, m) for one raw observation (training forward
+    /// pass; `None` before training starts).
+    pub fn outputs(&mut self, obs: &[f32; N_FEATURES]) -> Option<[f32; N_OUTPUTS]> {
+        let norm = self.norm.as_ref()?;
+        let x = norm.apply(obs);
+        self.ensure_workers();
+        let w = &mut self.workers[0];
+        self.net.forward(&x, 1, &mut w.tape);
+        let o = w.tape.output();
+        Some([o[OUT_V], o[OUT_L], o[OUT_M]])
+    }
+
+    fn ensure_workers(&mut self) {
+        if self.workers.len() != self.cfg.threads {
+            self.workers = vec![Worker::default(); self.cfg.threads];
+        }
+    }
+
+    fn normal(&mut self) -> f64 {
+        let u1: f64 = self.rng.gen();
+        let u2: f64 = self.rng.gen();
+        (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
+    /// Flies one training episode from a random start, with gradient steps
+    /// interleaved (once training has started), and stores it.
+    ///
+    /// # Errors
+    /// [`RacerError::Diverged`] if an update goes non-finite (the state is
+    /// then not to be used further), [`RacerError::Episode`] on a refused
+    /// start.
+    pub fn run_episode(&mut self) -> Result<EpisodeSummary, RacerError> {
+        let params = self.cfg.body()?;
+        let task = self.cfg.task();
+        let u: [f64; 4] = std::array::from_fn(|_| self.rng.gen());
+        let mut ep = Episode::new(params, task, training_start(u)).map_err(RacerError::Episode)?;
+        let mut st = StoredEpisode {
+            obs: Vec::new(),
+            action: Vec::new(),
+            mu_m: Vec::new(),
+            mu_s: Vec::new(),
+            reward: Vec::new(),
+            v: Vec::new(),
+            q: Vec::new(),
+            rho: Vec::new(),
+            q_ret: Vec::new(),
+            terminal: true,
+            v_end: 0.0,
+        };
+        let mut ret = 0.0;
+        let outcome = loop {
+            let obs = ep.observe().map(|v| v as f32);
+            let sigma = self.sigma();
+            let (v, l, m) = match self.outputs(&obs) {
+                Some(o) => (o[OUT_V] as f64, o[OUT_L] as f64, o[OUT_M] as f64),
+                None => (0.0, 0.0, 0.0),
+            };
+            let z = loop {
+                let z = self.normal();
+                if z.abs() <= 3.0 {
+                    break z;
+                }
+            };
+            let a = (m + sigma * z) as f32;
+            let step = ep.step(a as f64).map_err(RacerError::Episode)?;
+            let d = a as f64 - m;
+            let q = v - 0.5 * pos(l) * (d * d - sigma * sigma);
+            st.obs.push(obs);
+            st.action.push(a);
+            st.mu_m.push(m as f32);
+            st.mu_s.push(sigma as f32);
+            st.reward.push(step.reward as f32);
+            st.v.push(v as f32);
+            st.q.push(q as f32);
+            st.rho.push(1.0);
+            ret += step.reward;
+            self.env_steps += 1;
+            if self.norm.is_some() {
+                self.grad_credit += self.cfg.updates_per_step;
+                while self.grad_credit >= 1.0 {
+                    self.grad_credit -= 1.0;
+                    self.grad_step()?;
+                }
+            }
+            if let Some(o) = step.outcome {
+                break o;
+            }
+        };
+        let fin = ep.observe().map(|v| v as f32);
+        st.obs.push(fin);
+        st.terminal = matches!(outcome, Outcome::Landed | Outcome::OutOfBounds);
+        if !st.terminal {
+            st.v_end = self.outputs(&fin).map_or(0.0, |o| o[OUT_V]);
+        }
+        self.episodes += 1;
+        let s = ep.state();
+        let summary = EpisodeSummary {
+            episode: self.episodes,
+            env_steps: self.env_steps,
+            grad_steps: self.grad_steps,
+            x_t: s.x,
+            theta_t: wrap_angle(s.theta),
+            t: ep.time(),
+            e: ep.energy(),
+            ret,
+            outcome,
+        };
+        if outcome == Outcome::NonFinite {
+            self.dropped += 1;
+        } else {
+            st.q_ret = vec![0.0; st.len()];
+            self.store(st);
+        }
+        Ok(summary)
+    }
+
+    fn store(&mut self, st: StoredEpisode) {
+        let mem = &mut self.memory;
+        mem.total += st.len();
+        mem.episodes.push_back(st);
+        while mem.total > self.cfg.memory_size && mem.episodes.len() > 1 {
+            if let Some(old) = mem.episodes.pop_front() {
+                mem.total -= old.len();
+            }
+        }
+        mem.reindex();
+        if self.norm.is_none() && mem.total >= self.cfg.warmup_steps {
+            self.norm = Some(standardizer(mem));
+        }
+        let ms = mem.mean_square_reward();
+        self.reward_scale = if ms > 0.0 && ms.is_finite() {
+            1.0 / ms.sqrt()
+        } else {
+            1.0
+        };
+        let (scale, gamma) = (self.reward_scale, self.cfg.gamma);
+        for e in mem.episodes.iter_mut() {
+            let n = e.len();
+            e.refresh(scale, gamma, n);
+        }
+        let c_max = self.c_max();
+        self.memory.count_far(c_max);
+    }
+
+    /// One gradient step on a batch sampled from the memory.
+    ///
+    /// # Errors
+    /// [`RacerError::Diverged`] on a non-finite gradient or weight.
+    pub fn grad_step(&mut self) -> Result<(), RacerError> {
+        let Some(norm) = self.norm.clone() else {
+            return Ok(());
+        };
+        self.ensure_workers();
+        let b = self.cfg.batch_size;
+        let total = self.memory.total;
+        self.batch_idx.clear();
+        for _ in 0..b {
+            let i = self.rng.gen_range(0..total);
+            self.batch_idx.push(self.memory.locate(i));
+        }
+        let c_max = self.c_max();
+        let beta = self.beta_ref;
+        let sigma_p = self.sigma_p as f64;
+        let n_threads = self.cfg.threads;
+        let chunk = b.div_ceil(n_threads);
+        let inv_b = 1.0 / b as f64;
+        let net = &self.net;
+        let memory = &self.memory;
+        let idx = &self.batch_idx;
+        let work = |w: &mut Worker, part: &[(usize, usize)]| {
+            w.x.clear();
+            for &(e, t) in part {
+                w.x.extend_from_slice(&norm.apply(&memory.episodes[e].obs[t]));
+            }
+            net.forward(&w.x, part.len(), &mut w.tape);
+            let out = w.tape.output();
+            w.out.clear();
+            w.d_out.clear();
+            w.d_sigma_p = 0.0;
+            for (k, &(e, t)) in part.iter().enumerate() {
+                let ep = &memory.episodes[e];
+                let o = &out[k * N_OUTPUTS..(k + 1) * N_OUTPUTS];
+                let r = sample_loss(&SampleIn {
+                    v: o[OUT_V] as f64,
+                    l: o[OUT_L] as f64,
+                    m: o[OUT_M] as f64,
+                    sigma_p,
+                    a: ep.action[t] as f64,
+                    mu_m: ep.mu_m[t] as f64,
+                    mu_s: ep.mu_s[t] as f64,
+                    q_ret: ep.q_ret[t] as f64,
+                    beta,
+                    c_max,
+                });
+                let mut d = [0.0f32; N_OUTPUTS];
+                d[OUT_V] = (r.d_v * inv_b) as f32;
+                d[OUT_L] = (r.d_l * inv_b) as f32;
+                d[OUT_M] = (r.d_m * inv_b) as f32;
+                w.d_out.extend_from_slice(&d);
+                w.d_sigma_p += r.d_sigma_p * inv_b;
+                w.out.push(r);
+            }
+            w.grad.clear();
+            w.grad.resize(net.params.len(), 0.0);
+            let d_out = std::mem::take(&mut w.d_out);
+            net.backward(&mut w.tape, &d_out, &mut w.grad);
+            w.d_out = d_out;
+        };
+        let (first, rest) = self.workers.split_at_mut(1);
+        std::thread::scope(|sc| {
+            let handles: Vec<_> = rest
+                .iter_mut()
+                .enumerate()
+                .map(|(k, w)| {
+                    let lo = ((k + 1) * chunk).min(b);
+                    let hi = ((k + 2) * chunk).min(b);
+                    let part = &idx[lo..hi];
+                    sc.spawn(move || work(w, part))
+                })
+                .collect();
+            work(&mut first[0], &idx[..chunk.min(b)]);
+            for h in handles {
+                // A panic in a worker is a bug; pass it on.
+                if let Err(p) = h.join() {
+                    std::panic::resume_unwind(p);
+                }
+            }
+        });
+        // Sum the parts in thread order (deterministic).
+        let (head, tail) = self.workers.split_at_mut(1);
+        let grad = &mut head[0].grad;
+        let mut d_sigma_p = head[0].d_sigma_p;
+        for w in tail.iter() {
+            for (g, &h) in grad.iter_mut().zip(&w.grad) {
+                *g += h;
+            }
+            d_sigma_p += w.d_sigma_p;
+        }
+        if !grad.iter().all(|g| g.is_finite()) || !d_sigma_p.is_finite() {
+            return Err(RacerError::Diverged {
+                grad_step: self.grad_steps,
+                what: "gradient",
+            });
+        }
+        let lr =
+            self.cfg.learning_rate / (1.0 + self.cfg.anneal_rate * self.grad_steps as f64) as f32;
+        let s = AdamSettings {
+            lr,
+            beta1: self.cfg.adam_beta1,
+            beta2: self.cfg.adam_beta2,
+            eps: self.cfg.adam_eps,
+            l2: self.cfg.l2,
+        };
+        self.adam.step(&mut self.net.params, grad, s);
+        let mut sp = [self.sigma_p];
+        self.sigma_adam
+            .step(&mut sp, &[d_sigma_p as f32], AdamSettings { l2: 0.0, ..s });
+        self.sigma_p = sp[0];
+        if !self.sigma_p.is_finite() || !self.net.params.iter().all(|p| p.is_finite()) {
+            return Err(RacerError::Diverged {
+                grad_step: self.grad_steps,
+                what: "weight",
+            });
+        }
+        // Store the new ρ, V, Q of the sampled steps; count far-policy ones.
+        let mut k = 0;
+        for w in 0..self.workers.len() {
+            for j in 0..self.workers[w].out.len() {
+                let r = self.workers[w].out[j];
+                let (e, t) = self.batch_idx[k];
+                k += 1;
+                let ep = &mut self.memory.episodes[e];
+                let was_far = is_far(ep.rho[t] as f64, c_max);
+                ep.rho[t] = r.rho as f32;
+                ep.v[t] = r.v as f32;
+                ep.q[t] = r.q as f32;
+                let now_far = is_far(ep.rho[t] as f64, c_max);
+                match (was_far, now_far) {
+                    (false, true) => self.memory.far += 1,
+                    (true, false) => self.memory.far = self.memory.far.saturating_sub(1),
+                    _ => {}
+                }
+            }
+        }
+        // Refresh Retrace of the sampled episodes from the latest sampled step.
+        self.batch_idx.sort_unstable_by(|a, b| b.cmp(a));
+        let mut last_e = usize::MAX;
+        let (scale, gamma) = (self.reward_scale, self.cfg.gamma);
+        for &(e, t) in self.batch_idx.iter() {
+            if e != last_e {
+                last_e = e;
+                self.memory.episodes[e].refresh(scale, gamma, t);
+            }
+        }
+        self.beta_ref = update_beta(
+            self.beta_ref,
+            self.far_fraction(),
+            self.cfg.refer_d,
+            self.cfg.refer_eta,
+        );
+        self.grad_steps += 1;
+        Ok(())
+    }
+
+    /// Writes the whole state to `path` (through a temporary file, then a
+    /// rename, so a kill leaves the previous checkpoint intact).
+    ///
+    /// # Errors
+    /// [`RacerError::Io`].
+    pub fn save(&self, path: &Path) -> Result<(), RacerError> {
+        let io = |source| RacerError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        let bytes = postcard::to_stdvec(self).map_err(|source| RacerError::Codec {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let tmp = path.with_extension("tmp");
+        std::fs::write(&tmp, bytes).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+
+    /// Reads a state written by [`Racer::save`].
+    ///
+    /// # Errors
+    /// [`RacerError::Io`], [`RacerError::Codec`], or an invalid config.
+    pub fn load(path: &Path) -> Result<Self, RacerError> {
+        let bytes = std::fs::read(path).map_err(|source| RacerError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let mut r: Racer = postcard::from_bytes(&bytes).map_err(|source| RacerError::Codec {
+            path: path.display().to_string(),
+            source,
+        })?;
+        r.cfg.validate()?;
+        r.memory.reindex();
+        Ok(r)
+    }
+}
+
+/// Mean and 1/std of every stored observation (f64 sums, f32 result).
+fn standardizer(mem: &Memory) -> Standardizer {
+    let mut sum = [0.0f64; N_FEATURES];
+    let mut sq = [0.0f64; N_FEATURES];
+    let mut n = 0.0;
+    for e in &mem.episodes {
+        for o in &e.obs {
+            for i in 0..N_FEATURES {
+                sum[i] += o[i] as f64;
+                sq[i] += o[i] as f64 * o[i] as f64;
+            }
+            n += 1.0;
+        }
+    }
+    let mut s = Standardizer {
+        mean: [0.0; N_FEATURES],
+        scale: [1.0; N_FEATURES],
+    };
+    for i in 0..N_FEATURES {
+        let mean = sum[i] / n;
+        let var = (sq[i] / n - mean * mean).max(0.0);
+        s.mean[i] = mean as f32;
+        s.scale[i] = if var > 1e-12 {
+            (1.0 / var.sqrt()) as f32
+        } else {
+            1.0
+        };
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> SampleIn {
+        SampleIn {
+            v: 0.3,
+            l: 0.7,
+            m: 0.2,
+            sigma_p: sigma_param_for(0.45),
+            a: 0.5,
+            mu_m: 0.25,
+            mu_s: 0.5,
+            q_ret: 1.4,
+            beta: 0.8,
+            c_max: 2.0,
+        }
+    }
+
+    fn check_grad(x: SampleIn) {
+        let g = sample_loss(&x);
+        assert!((g.loss - surrogate(&x, &x)).abs() < 1e-12);
+        let h = 1e-6;
+        let fd = |f: &dyn Fn(&mut SampleIn, f64)| {
+            let mut p = x;
+            f(&mut p, h);
+            let mut m = x;
+            f(&mut m, -h);
+            (surrogate(&p, &x) - surrogate(&m, &x)) / (2.0 * h)
+        };
+        let cases: [(f64, f64); 4] = [
+            (g.d_v, fd(&|s, h| s.v += h)),
+            (g.d_l, fd(&|s, h| s.l += h)),
+            (g.d_m, fd(&|s, h| s.m += h)),
+            (g.d_sigma_p, fd(&|s, h| s.sigma_p += h)),
+        ];
+        for (k, (an, num)) in cases.iter().enumerate() {
+            assert!(
+                (an - num).abs() < 1e-6 * (1.0 + num.abs()),
+                "output {k}: {an} vs {num}"
+            );
+        }
+    }
+
+    #[test]
+    fn racer_loss_gradient_near_policy() {
+        let x = base();
+        assert!(!sample_loss(&x).far);
+        check_grad(x);
+        check_grad(SampleIn {
+            q_ret: -3.0,
+            a: -0.1,
+            l: -1.2,
+            ..x
+        });
+    }
+
+    #[test]
+    fn racer_loss_gradient_far_policy() {
+        let x = SampleIn {
+            a: 1.9,
+            mu_m: 1.5,
+            m: -0.5,
+            ..base()
+        };
+        let g = sample_loss(&x);
+        assert!(g.far, "rho {}", g.rho);
+        assert_eq!((g.d_v, g.d_l), (0.0, 0.0));
+        check_grad(x);
+    }
+
+    #[test]
+    fn q_expectation_is_v() {
+        // E_π[Q] = V: average Q over a fine quadrature of N(m, σ²).
+        let x = base();
+        let s = sigma_of(x.sigma_p);
+        let (mut num, mut den) = (0.0, 0.0);
+        for i in -4000..=4000 {
+            let a = x.m + s * i as f64 * 0.002;
+            let w = log_normal(a, x.m, s).exp();
+            num += w * sample_loss(&SampleIn { a, ..x }).q;
+            den += w;
+        }
+        assert!((num / den - x.v).abs() < 1e-6);
+    }
+
+    #[test]
+    fn retrace_by_hand() {
+        // Three steps, terminal. scale 2, γ = 1.
+        let r = [1.0f32, -0.5, 3.0];
+        let v = [0.2f32, 0.4, 0.6];
+        let q = [0.1f32, 0.3, 0.9];
+        let rho = [1.0f32, 0.5, 2.0];
+        let mut qr = [0.0f32; 3];
+        retrace(&r, &v, &q, &rho, 0.0, 2.0, 1.0, &mut qr, 2);
+        // q_ret[2] = 2·3 = 6
+        // q_ret[1] = 2·(−0.5) + 0.6 + min(1, 2)·(6 − 0.9) = −1 + 0.6 + 5.1 = 4.7
+        // q_ret[0] = 2·1 + 0.4 + 0.5·(4.7 − 0.3) = 2 + 0.4 + 2.2 = 4.6
+        let want = [4.6f32, 4.7, 6.0];
+        for (a, b) in qr.iter().zip(want) {
+            assert!((a - b).abs() < 1e-6, "{qr:?}");
+        }
+        // Truncated: bootstrap from V(s_T) = 1.5, γ = 0.5.
+        retrace(&r, &v, &q, &rho, 1.5, 1.0, 0.5, &mut qr, 2);
+        assert!((qr[2] - (3.0 + 0.75)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn far_policy_rule_and_beta_update() {
+        assert!(!is_far(1.0, 2.0));
+        assert!(!is_far(2.0, 2.0) && !is_far(0.5, 2.0));
+        assert!(is_far(2.01, 2.0) && is_far(0.49, 2.0));
+        assert!(is_far(f64::NAN, 2.0));
+        // Above D: shrink; at or below: move towards 1.
+        assert!((update_beta(0.5, 0.06, 0.05, 0.1) - 0.45).abs() < 1e-12);
+        assert!((update_beta(0.5, 0.05, 0.05, 0.1) - 0.55).abs() < 1e-12);
+        assert!((update_beta(1.0, 0.0, 0.05, 0.1) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sigma_parametrisation() {
+        let p = sigma_param_for(0.2f64.sqrt());
+        assert!((sigma_of(p) - 0.2f64.sqrt()).abs() < 1e-12);
+        let h = 1e-6;
+        let fd = (sigma_of(p + h) - sigma_of(p - h)) / (2.0 * h);
+        assert!((fd - dsigma_dp(p)).abs() < 1e-8);
+    }
+
+    #[test]
+    fn config_refuses_nonsense() {
+        let ok = Config::default();
+        assert!(ok.validate().is_ok());
+        for bad in [
+            Config {
+                learning_rate: -1e-4,
+                ..ok.clone()
+            },
+            Config {
+                batch_size: 1 << 20,
+                ..ok.clone()
+            },
+            Config {
+                hidden: vec![],
+                ..ok.clone()
+            },
+            Config {
+                threads: 0,
+                ..ok.clone()
+            },
+            Config {
+                body_rho: -1.0,
+                ..ok.clone()
+            },
+            Config {
+                refer_d: 1.5,
+                ..ok.clone()
+            },
+        ] {
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.starts_with("invalid config"), "{e}");
+        }
+    }
+}

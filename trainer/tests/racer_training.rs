@@ -1,0 +1,87 @@
+//! Training-level tests of Racer: learning on a small problem, determinism,
+//! resume-equals-uninterrupted, and the divergence guard.
+use trainer::racer::{Config, Racer, RacerError};
+
+/// A small, fast configuration (debug builds run the tests).
+fn tiny(seed: u64) -> Config {
+    Config {
+        seed,
+        hidden: vec![16, 16],
+        batch_size: 32,
+        warmup_steps: 1024,
+        memory_size: 1 << 15,
+        substeps: 10,
+        learning_rate: 1e-3,
+        ..Config::default()
+    }
+}
+
+#[test]
+fn smoke_training_moves_landings_towards_the_target() {
+    let mut r = Racer::new(tiny(7)).unwrap();
+    let mut xs = Vec::new();
+    while xs.len() < 300 {
+        let s = r.run_episode().unwrap();
+        xs.push(s.x_t);
+    }
+    let mean = |v: &[f64]| v.iter().map(|x| (x - 100.0).abs()).sum::<f64>() / v.len() as f64;
+    let first = mean(&xs[..50]);
+    let last = mean(&xs[xs.len() - 50..]);
+    eprintln!("mean |x_T - 100|: first 50 episodes {first:.1}, last 50 {last:.1}");
+    assert!(last < first - 20.0, "first {first}, last {last}");
+}
+
+fn run(cfg: Config, episodes: u64) -> Racer {
+    let mut r = Racer::new(cfg).unwrap();
+    while r.episodes < episodes {
+        r.run_episode().unwrap();
+    }
+    r
+}
+
+#[test]
+fn resume_equals_uninterrupted_and_threads_are_deterministic() {
+    let cfg = Config {
+        threads: 2,
+        ..tiny(3)
+    };
+    let whole = run(cfg.clone(), 16);
+    assert!(whole.grad_steps > 0, "the test must cover gradient steps");
+    let again = run(cfg.clone(), 16);
+    assert_eq!(
+        whole.net.params, again.net.params,
+        "same seed and threads, same bits"
+    );
+
+    let dir = std::env::temp_dir().join(format!("racer-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("checkpoint.bin");
+    let half = run(cfg, 10);
+    half.save(&path).unwrap();
+    let mut resumed = Racer::load(&path).unwrap();
+    while resumed.episodes < 16 {
+        resumed.run_episode().unwrap();
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let bits = |r: &Racer| r.net.params.iter().map(|p| p.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&whole), bits(&resumed));
+    assert_eq!(whole.sigma_p.to_bits(), resumed.sigma_p.to_bits());
+    assert_eq!(whole.beta_ref.to_bits(), resumed.beta_ref.to_bits());
+    assert_eq!(whole.memory, resumed.memory);
+}
+
+#[test]
+fn a_non_finite_weight_stops_training() {
+    let mut r = run(tiny(5), 1);
+    while r.norm.is_none() {
+        r.run_episode().unwrap();
+    }
+    r.net.params[3] = f32::NAN;
+    match r.grad_step() {
+        Err(RacerError::Diverged { .. }) => {}
+        other => panic!("expected divergence, got {other:?}"),
+    }
+    assert!(trainer::eval::actor_spec(&r, "nan", None)
+        .map(|s| trainer::eval::encode_spec(&s).is_err())
+        .unwrap_or(true));
+}
