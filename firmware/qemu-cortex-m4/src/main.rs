@@ -155,18 +155,21 @@ mod measure {
     pub fn run(ctl: &FlightController<'_>) -> ! {
         let s = black_box(state());
         let obs = black_box(features(&s));
+        // `black_box` after `marker_start` and before `marker_end` pins the
+        // computation between the markers (the optimiser may not move it
+        // across them).
         // Region 0: the network alone (standardisation, dense layers,
         // hidden activations).
         marker_start();
-        let y = ctl.policy().forward(black_box(&obs));
+        let input = black_box(obs);
+        let y = black_box(ctl.policy().forward(&input));
         marker_end();
-        let y = black_box(y);
         // Region 1: the whole controller step, state → torque (features,
         // forward pass, tanhf).
         marker_start();
-        let tau = ctl.torque(black_box(&s));
+        let st = black_box(s);
+        let tau = black_box(ctl.torque(&st));
         marker_end();
-        let tau = black_box(tau);
         out::line(format_args!(
             "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",
             y[0].to_bits(),
