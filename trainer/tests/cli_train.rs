@@ -1,0 +1,130 @@
+//! `glider train` / `glider eval` end to end: refusal of nonsense, resume of
+//! a killed run equals the uninterrupted run bit for bit, the exported policy
+//! and its evaluation JSON.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn glider(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_glider"))
+        .args(args)
+        .output()
+        .expect("run glider")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("glider-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 4\n";
+
+fn write(path: &Path, text: &str) -> String {
+    std::fs::write(path, text).unwrap();
+    path.display().to_string()
+}
+
+fn refused(args: &[&str], needle: &str) {
+    let o = glider(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: expected {needle:?} in {err}"
+    );
+}
+
+#[test]
+fn nonsense_is_refused_up_front() {
+    let d = tmp("refuse");
+    let out = d.join("p.policy").display().to_string();
+    let lr = write(&d.join("lr.toml"), "learning_rate = -0.001\n");
+    refused(&["train", "--config", &lr, "--out", &out], "learning_rate");
+    let b = write(
+        &d.join("b.toml"),
+        "batch_size = 512\nmemory_size = 256\nwarmup_steps = 256\n",
+    );
+    refused(&["train", "--config", &b, "--out", &out], "batch_size");
+    let u = write(&d.join("u.toml"), "learnign_rate = 0.1\n");
+    refused(&["train", "--config", &u, "--out", &out], "unknown field");
+    refused(
+        &["train", "--objective", "distance", "--out", &out],
+        "distance",
+    );
+    refused(&["train", "--rho", "-3", "--out", &out], "rho");
+    assert!(!Path::new(&out).exists());
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn resume_of_a_killed_run_equals_the_uninterrupted_run() {
+    let d = tmp("resume");
+    let cfg = write(&d.join("tiny.toml"), TINY);
+    std::fs::create_dir_all(d.join("a")).unwrap();
+    std::fs::create_dir_all(d.join("b")).unwrap();
+    // Same file name (the name is stored in the policy), different folders.
+    let whole = d.join("a/p.policy").display().to_string();
+    let whole_dir = d.join("whole").display().to_string();
+    let o = glider(&[
+        "train",
+        "--config",
+        &cfg,
+        "--steps",
+        "3000",
+        "--out",
+        &whole,
+        "--run-dir",
+        &whole_dir,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // A run stopped early, with an episode written after its last checkpoint
+    // (as a kill would leave it), then resumed.
+    let part = d.join("b/p.policy").display().to_string();
+    let part_dir = d.join("part");
+    let pd = part_dir.display().to_string();
+    let o = glider(&[
+        "train",
+        "--config",
+        &cfg,
+        "--steps",
+        "1500",
+        "--out",
+        &part,
+        "--run-dir",
+        &pd,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = part_dir.join("episodes.csv");
+    let mut text = std::fs::read_to_string(&csv).unwrap();
+    let n = text.lines().count() - 1;
+    text.push_str(&format!("{},1,2,3,4,5,6,landed\n", n + 1));
+    std::fs::write(&csv, text).unwrap();
+    let o = glider(&["train", "--resume", &pd, "--steps", "3000"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let a = std::fs::read(&whole).unwrap();
+    let b = std::fs::read(&part).unwrap();
+    assert!(
+        a == b,
+        "the resumed policy file differs from the uninterrupted one"
+    );
+    let ea = std::fs::read_to_string(d.join("whole/episodes.csv")).unwrap();
+    let eb = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(ea, eb, "episode logs differ");
+
+    // The evaluation JSON beside the policy and `glider eval` agree.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("a/p.json")).unwrap()).unwrap();
+    let o = glider(&["eval", "--policy", &whole, "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["outcome", "x_t", "theta_t_deg", "t", "e"] {
+        assert_eq!(json["eval_f64"][k], ev[k], "{k}");
+    }
+    let o = glider(&["eval", "--policy", &whole, "--precision", "f32", "--json"]);
+    let ev: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(json["eval_f32"]["x_t"], ev["x_t"]);
+    std::fs::remove_dir_all(&d).ok();
+}
