@@ -16,11 +16,17 @@
 //! * `tanh` is `libm::tanhf`; `softsign(x) = x / (1 + libm::fabsf(x))`;
 //!   `relu(x) = if x > 0 { x } else { 0 }`.
 //!
-//! On `thumbv7em-none-eabihf` LLVM compiles the inner loop to `vldr`,
-//! `vldr`, `vmla.f32` per multiply-accumulate (about 3 instructions). ARMv7
-//! `VMLA` is the *chained* multiply-accumulate — the product is rounded
-//! before the add, unlike the fused `VFMA` — so it gives the same bits as
-//! the host's separate `mulss`/`addss`.
+//! The kernel computes eight (`ROWS`) output neurons at a time, each with its own
+//! accumulator summed in the order above (the interleaving of independent
+//! neurons does not change any neuron's bits), so each input is loaded once
+//! per eight multiply-accumulates. On `thumbv7em-none-eabihf` the inner
+//! loop is a `vldr` and a `vmla.f32` per multiply-accumulate, plus one
+//! `vldr` per input and one address add per row and four inputs (about 2.7 executed
+//! instructions per multiply-accumulate for a 128-wide layer, down from 3.5
+//! one row at a time; `firmware/qemu-cortex-m4/FIGURES.md`). ARMv7 `VMLA`
+//! is the *chained* multiply-accumulate — the product is rounded before the
+//! add, unlike the fused `VFMA` — so it gives the same bits as the host's
+//! separate `mulss`/`addss`.
 
 use serde::{Deserialize, Serialize};
 
@@ -266,10 +272,57 @@ fn dot(mut acc: f32, w: &[f32], x: &[f32]) -> f32 {
     acc
 }
 
+/// Output neurons per block of the dense kernel.
+const ROWS: usize = 8;
+/// Unrolling of the input loop of [`dot_rows`].
+const UNROLL: usize = 4;
+
+/// `ROWS` rows at once: `acc[r]` plus the dot product of row `r` of `w` and
+/// `x`, for `r = 0..ROWS`, where `w` holds the rows back to back
+/// (`w[r·n + i]`, `n = x.len()`). Each row keeps its own accumulator,
+/// summed strictly left to right exactly as [`dot`] does; only the
+/// interleaving of the independent rows differs, so every `acc[r]` gets the
+/// bits `dot` would give it. Each `x[i]` is loaded once for `ROWS`
+/// multiply-accumulates.
+#[inline(always)]
+fn dot_rows(acc: [f32; ROWS], w: &[f32], x: &[f32]) -> [f32; ROWS] {
+    let n = x.len();
+    let mut a = acc;
+    // The length the unchecked reads below rely on (always true for the
+    // caller's exact blocks; checked once, outside the loop).
+    if w.len() != ROWS * n {
+        return a;
+    }
+    let mut i = 0;
+    while i + UNROLL <= n {
+        for k in 0..UNROLL {
+            // SAFETY: i + k < n, and r·n + i + k < ROWS·n = w.len().
+            let xk = unsafe { *x.get_unchecked(i + k) };
+            for (r, ar) in a.iter_mut().enumerate() {
+                *ar += unsafe { *w.get_unchecked(r * n + i + k) } * xk;
+            }
+        }
+        i += UNROLL;
+    }
+    while i < n {
+        // SAFETY: as above.
+        let xk = unsafe { *x.get_unchecked(i) };
+        for (r, ar) in a.iter_mut().enumerate() {
+            *ar += unsafe { *w.get_unchecked(r * n + i) } * xk;
+        }
+        i += 1;
+    }
+    a
+}
+
 /// The dense-layer kernel. `params` is `W[n_out][n_in]` row-major followed
 /// by `bias[n_out]`, with `n_in = input.len()`, `n_out = output.len()`.
 /// Never panics: callers guarantee the lengths (if `params` were too short
 /// the output would be left untouched).
+///
+/// Rows are computed `ROWS` at a time ([`dot_rows`]), the last
+/// `n_out % ROWS` one at a time ([`dot`]); each output neuron's sum is the
+/// sequential one of the module docs either way.
 #[inline(always)]
 fn dense_with<F: Fn(f32) -> f32>(params: &[f32], input: &[f32], output: &mut [f32], act: F) {
     let n_in = input.len();
@@ -286,7 +339,23 @@ fn dense_with<F: Fn(f32) -> f32>(params: &[f32], input: &[f32], output: &mut [f3
         }
         return;
     }
-    for ((row, &b), o) in w.chunks_exact(n_in).zip(bias).zip(output.iter_mut()) {
+    let mut blocks = w.chunks_exact(ROWS * n_in);
+    let mut outs = output.chunks_exact_mut(ROWS);
+    let mut biases = bias.chunks_exact(ROWS);
+    for ((block, o), b) in (&mut blocks).zip(&mut outs).zip(&mut biases) {
+        let mut acc = [0.0; ROWS];
+        acc.copy_from_slice(b);
+        let acc = dot_rows(acc, block, input);
+        for (o, a) in o.iter_mut().zip(acc) {
+            *o = act(a);
+        }
+    }
+    for ((row, &b), o) in blocks
+        .remainder()
+        .chunks_exact(n_in)
+        .zip(biases.remainder())
+        .zip(outs.into_remainder())
+    {
         *o = act(dot(b, row, input));
     }
 }
