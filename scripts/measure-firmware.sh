@@ -64,9 +64,8 @@ MEASURE_STACK=$(awk '$1=="STACK"{print $2}' "$WORK/measure.out")
 # -singlestep a block is one instruction: the PC is the 2nd field of the
 # bracket, QEMU's symbol name the last field. Count the lines after the
 # first `marker_start` body and before the next `marker_end`, per region
-# (0 = Policy::forward, 1 = Controller::torque, 2 = the register-blocked
-# prototype of src/blocked.rs) and per symbol; and per PC of regions 0 and 2
-# for the hot-loop listings.
+# (0 = Policy::forward, 1 = Controller::torque) and per symbol; and per PC
+# of region 0 for the hot-loop listing.
 awk -v regions="$WORK/regions.txt" -v pcs="$WORK/pcs.txt" '
   BEGIN { r = 0; inr = 0 }
   /^Trace/ {
@@ -75,7 +74,7 @@ awk -v regions="$WORK/regions.txt" -v pcs="$WORK/pcs.txt" '
     if (sym == "marker_end") { if (inr) { inr = 0; r++ } ; next }
     if (!inr) next
     total[r]++; persym[r, sym]++; syms[sym] = 1
-    if (r == 0 || r == 2) { split($4, f, "/"); pc[r " " f[2]]++ }
+    if (r == 0) { split($4, f, "/"); pc[r " " f[2]]++ }
   }
   END {
     for (i = 0; i < r; i++) {
@@ -87,11 +86,9 @@ awk -v regions="$WORK/regions.txt" -v pcs="$WORK/pcs.txt" '
 
 FWD=$(awk '$1=="REGION" && $2==0 {print $3}' "$WORK/regions.txt")
 CTL=$(awk '$1=="REGION" && $2==1 {print $3}' "$WORK/regions.txt")
-BLK=$(awk '$1=="REGION" && $2==2 {print $3}' "$WORK/regions.txt")
-grep -q "^BLOCKED .* equal to Policy::forward" "$WORK/measure.out" || {
-  echo "error: the blocked prototype's output differs from Policy::forward" >&2; exit 1; }
-if [ -z "$FWD" ] || [ -z "$CTL" ] || [ -z "$BLK" ] || [ "$FWD" -eq 0 ] || [ "$CTL" -eq 0 ] || [ "$BLK" -eq 0 ]; then
-  echo "error: the log does not hold three non-empty marker regions:" >&2
+
+if [ -z "$FWD" ] || [ -z "$CTL" ] || [ "$FWD" -eq 0 ] || [ "$CTL" -eq 0 ]; then
+  echo "error: the log does not hold two non-empty marker regions:" >&2
   cat "$WORK/regions.txt" >&2
   exit 1
 fi
@@ -99,7 +96,6 @@ DENSE=$(awk '$1=="SYM" && $2==0 && $4 ~ /dense_layer/ {n += $3} END {print n+0}'
 TANH=$(awk '$1=="SYM" && $2==1 && $4 ~ /tanhf|expm1f/ {n += $3} END {print n+0}' "$WORK/regions.txt")
 per() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", a / b }'; }
 PER_MAC_FWD=$(per "$FWD" "$MACS")
-PER_MAC_BLK=$(per "$BLK" "$MACS")
 if [ "$DENSE" -gt 0 ]; then PER_MAC_DENSE=$(per "$DENSE" "$MACS"); else PER_MAC_DENSE="n/a (dense_layer inlined; see the symbol table)"; fi
 
 read -r TEXT DATA BSS _ < <(arm-none-eabi-size "$WORK/flight.elf" | awk 'NR==2')
@@ -107,7 +103,7 @@ FLASH=$((TEXT + DATA))
 STATIC_RAM=$((DATA + BSS))
 POLICY_BYTES=$(awk '$1=="POLICY"{print $4}' "$WORK/flight.out")
 
-# Hot loops: the instructions of a region executed at least a quarter as
+# Hot loop: the instructions of a region executed at least a quarter as
 # often as its most frequent one, with their disassembly.
 arm-none-eabi-objdump -d --no-show-raw-insn "$WORK/measure.elf" >"$WORK/measure.dis"
 hot() { # $1 = region
@@ -121,7 +117,6 @@ hot() { # $1 = region
     }' "$WORK/pcs.txt" "$WORK/measure.dis"
 }
 HOT=$(hot 0)
-HOT_BLK=$(hot 2)
 
 SYMTAB=$(awk '$1=="SYM" { printf "| %d | %d | `%s` |\n", $2, $3, $4 }' "$WORK/regions.txt" | sort -t'|' -k2,2n -k3,3nr)
 
@@ -147,15 +142,13 @@ Flight from rest at the origin: outcome and control intervals: $STEPS.
 | multiply-accumulates of the dense layers (Σ n_in·n_out) | $MACS |
 | **instructions per MAC, dense-layer kernel** | **$PER_MAC_DENSE** |
 | instructions per MAC, whole forward pass | $PER_MAC_FWD |
-| one forward pass with the register-blocked prototype \`src/blocked.rs\` (same output bits) | $BLK |
-| **instructions per MAC, register-blocked prototype, whole forward pass** | **$PER_MAC_BLK** |
 
 The counts are of the instructions the CPU executed (an instruction skipped by
 an IT block counts too); each region also holds the one \`bl\` that calls
 \`marker_end\`. The state is a fixed mid-flight one (x = 31.5, y = −18.25,
 θ = 2.1, u = 1.3, v = −0.2, w = 0.15).
 
-Per symbol (region 0 = forward pass, 1 = controller step, 2 = blocked prototype):
+Per symbol (region 0 = forward pass, 1 = controller step):
 
 | region | instructions | symbol |
 |---|---|---|
@@ -166,12 +159,6 @@ at least a quarter as often as the most frequent one):
 
 \`\`\`text
 $HOT
-\`\`\`
-
-Hot loop of the register-blocked prototype (four rows share each input load):
-
-\`\`\`text
-$HOT_BLK
 \`\`\`
 
 ## Memory (the flight image, \`arm-none-eabi-size\`)

@@ -26,8 +26,6 @@
 #![no_std]
 #![no_main]
 
-#[cfg(feature = "measure")]
-mod blocked;
 mod out;
 mod stack;
 
@@ -137,10 +135,9 @@ static MARK: core::sync::atomic::AtomicU32 = core::sync::atomic::AtomicU32::new(
 #[cfg(feature = "measure")]
 mod measure {
     //! One forward pass and one controller step between markers.
-    use super::{blocked, marker_end, marker_start, out, FlightController, MACS};
+    use super::{marker_end, marker_start, out, FlightController, MACS};
     use core::hint::black_box;
     use glider_core::{features, State};
-    use policy_runtime::PolicyView;
 
     /// A mid-flight state (so that sin, cos and the activations take their
     /// general paths, not the shortcuts at 0).
@@ -173,30 +170,8 @@ mod measure {
         let st = black_box(s);
         let tau = black_box(ctl.torque(&st));
         marker_end();
-        // Region 2: the register-blocked prototype (src/blocked.rs) on the
-        // same input; its bits must equal region 0's.
-        let view = match PolicyView::from_bytes(super::POLICY) {
-            Ok(v) => v,
-            Err(e) => out::fail(
-                super::EXIT_POLICY,
-                format_args!("ERROR policy rejected: {e}"),
-            ),
-        };
-        marker_start();
-        let input = black_box(obs);
-        let yb = black_box(blocked::forward(&view, &input));
-        marker_end();
-        let same = if yb.to_bits() == y[0].to_bits() {
-            "equal"
-        } else {
-            "DIFFERENT"
-        };
         out::line(format_args!(
-            "BLOCKED a {:08x} {same} to Policy::forward",
-            yb.to_bits()
-        ));
-        out::line(format_args!(
-            "MEASURE macs {MACS} regions forward,controller,blocked a {:08x} tau {:08x}",
+            "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",
             y[0].to_bits(),
             tau.to_bits()
         ));
