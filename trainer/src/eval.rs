@@ -205,7 +205,8 @@ fn fly_r<R: Real>(
             break o;
         }
     };
-    rows.push(row(ep.time(), ep.state(), f64::NAN));
+    let last_tau = rows.last().map_or(0.0, |r: &Vec<f64>| r[7]);
+    rows.push(row(ep.time(), ep.state(), last_tau));
     let s = ep.state();
     Ok(Flight {
         outcome: outcome.name().into(),

@@ -85,3 +85,30 @@ fn a_non_finite_weight_stops_training() {
         .map(|s| trainer::eval::encode_spec(&s).is_err())
         .unwrap_or(true));
 }
+
+#[test]
+fn exported_actor_is_the_trained_mean() {
+    let mut r = run(tiny(11), 1);
+    while r.norm.is_none() || r.grad_steps < 200 {
+        r.run_episode().unwrap();
+    }
+    let spec = trainer::eval::actor_spec(&r, "t", None).unwrap();
+    let bytes = trainer::eval::encode_spec(&spec).unwrap();
+    let view = policy_runtime::PolicyView::from_bytes(bytes.as_bytes()).unwrap();
+    let mut scratch = vec![0.0; view.arch().scratch_len()];
+    let mut out = [0.0f32];
+    let obs = r.memory.episodes[0].obs.clone();
+    for o in obs.iter().take(50) {
+        view.forward(o, &mut scratch, &mut out).unwrap();
+        let m = r.outputs(o).unwrap()[trainer::racer::OUT_M];
+        assert!(
+            (out[0] - m).abs() <= 1e-5 * (1.0 + m.abs()),
+            "runtime {} vs training {m}",
+            out[0]
+        );
+    }
+    // The flight through the runtime is deterministic.
+    let a = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64).unwrap();
+    let b = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64).unwrap();
+    assert_eq!(a, b);
+}
