@@ -1,42 +1,48 @@
 #!/usr/bin/env bash
 # Trains the committed policies with the default Racer configuration
-# (β = 0.1, ρ* = 200) and writes, for each objective:
-#   policies/OBJ-b0.1-r200.policy   the exported actor (policy-runtime format)
-#   policies/OBJ-b0.1-r200.json     its deterministic evaluation from the origin
-#   policies/OBJ-b0.1-r200.csv      the per-episode training log
-#   policies/OBJ-b0.1-r200-evals.csv  the periodic deterministic evaluations
-#   policies/OBJ-b0.1-r200-learning.svg / -flight.svg   learning curve, flight
+# (β = 0.1, ρ* = 200, seed $SEED), time- and energy-optimal side by side (one
+# core each), and writes for each objective OBJ:
+#   policies/OBJ-b0.1-r200.policy       the exported actor (policy-runtime format)
+#   policies/OBJ-b0.1-r200.json         its deterministic evaluation from the origin
+#   policies/OBJ-b0.1-r200.csv          the per-episode training log
+#   policies/OBJ-b0.1-r200-evals.csv    the periodic deterministic evaluations
+#   policies/OBJ-b0.1-r200-flight.csv   the exported policy's flight from the origin
+#   policies/OBJ-b0.1-r200-learning.svg, -flight.svg   learning curve, flight
 #
-# Usage: scripts/train-policies.sh [STEPS] [SEED]
-#   STEPS  environment steps per run (default: the trainer's default)
-#   SEED   seed (default 1)
-# Runs are niced; a killed run continues with
-#   glider train --resume runs/OBJ-b0.1-r200-sSEED
+# Usage: SEED=1 scripts/train-policies.sh [glider train options...]
+#   e.g. scripts/train-policies.sh --steps 1500000   (bit-reproducible)
+#        scripts/train-policies.sh --minutes 30      (stops on the clock)
+# A killed run continues with: scripts/train-policies.sh (same options): an
+# existing run directory is resumed from its last checkpoint.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-STEPS=${1:-}
-SEED=${2:-1}
+SEED=${SEED:-1}
 cargo build --release -p trainer --bin glider
 G=target/release/glider
-mkdir -p policies
-for OBJ in time energy; do
-  NAME=$OBJ-b0.1-r200
-  RUN=runs/$NAME-s$SEED
-  ARGS=(train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" --keep-best
-        --out "policies/$NAME.policy" --run-dir "$RUN")
-  if [[ -n "$STEPS" ]]; then ARGS+=(--steps "$STEPS"); fi
+mkdir -p policies runs
+
+train() {
+  local OBJ=$1; shift
+  local NAME=$OBJ-b0.1-r200 RUN=runs/$OBJ-b0.1-r200-s$SEED
   if [[ -f "$RUN/checkpoint.bin" ]]; then
-    RARGS=(train --resume "$RUN")
-    if [[ -n "$STEPS" ]]; then RARGS+=(--steps "$STEPS"); fi
-    nice -n 10 "$G" "${RARGS[@]}"
+    nice -n 10 "$G" train --resume "$RUN" --keep-best "$@"
   else
-    nice -n 10 "$G" "${ARGS[@]}"
+    nice -n 10 "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" \
+      --keep-best --out "policies/$NAME.policy" --run-dir "$RUN" "$@"
   fi
   cp "$RUN/episodes.csv" "policies/$NAME.csv"
   cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
-  "$G" eval --policy "policies/$NAME.policy" --out "$RUN/flight.csv"
+  "$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
   "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.svg" \
-      --title "$NAME: training landings (seed $SEED)"
-  "$G" plot --trajectory "$RUN/flight.csv" --out "policies/$NAME-flight.svg" \
+      --title "$NAME: stochastic training landings (seed $SEED)"
+  "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.svg" \
       --title "$NAME: deterministic flight from the origin"
-done
+}
+
+train time "$@" > "runs/time-s$SEED.log" 2>&1 &
+P1=$!
+train energy "$@" > "runs/energy-s$SEED.log" 2>&1 &
+P2=$!
+wait $P1
+wait $P2
+tail -n 1 "runs/time-s$SEED.log" "runs/energy-s$SEED.log"

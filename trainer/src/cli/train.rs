@@ -55,6 +55,11 @@ pub struct TrainArgs {
     /// least T or E; else the closest landing) instead of the last network.
     #[arg(long)]
     pub keep_best: bool,
+    /// Stop at the first episode end after this many minutes of wall-clock
+    /// (counted across resumes), then export. Where it stops depends on the
+    /// machine's speed; `--steps` with the reported step count reproduces it.
+    #[arg(long)]
+    pub minutes: Option<f64>,
 }
 
 /// What a run directory remembers besides the checkpoint.
@@ -190,6 +195,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if let Some(o) = &a.out {
             info.out = o.clone();
         }
+        if a.keep_best && !info.keep_best {
+            bail!("--keep-best must be given when the run starts (the run did not keep its best evaluations)");
+        }
         if let Some(t) = a.threads {
             if t != racer.cfg.threads {
                 bail!(
@@ -291,7 +299,14 @@ pub fn run(a: TrainArgs) -> Result<()> {
         racer.save(&ckpt)?;
         write_json(&run_dir.join("run.json"), info)
     };
+    let deadline = a.minutes.map(|m| m * 60.0);
+    if deadline.is_some_and(|d| !(d > 0.0)) {
+        bail!("--minutes must be positive");
+    }
     while racer.env_steps < info.steps {
+        if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
+            break;
+        }
         let s = match racer.run_episode() {
             Ok(s) => s,
             Err(e @ RacerError::Diverged { .. }) => {
