@@ -300,7 +300,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         write_json(&run_dir.join("run.json"), info)
     };
     let deadline = a.minutes.map(|m| m * 60.0);
-    if deadline.is_some_and(|d| !(d > 0.0)) {
+    if deadline.is_some_and(|d| !d.is_finite() || d <= 0.0) {
         bail!("--minutes must be positive");
     }
     while racer.env_steps < info.steps {
