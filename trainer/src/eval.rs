@@ -22,22 +22,22 @@ pub enum EvalError {
     #[error("nothing to export: training has not started (no input standardisation yet)")]
     Untrained,
     /// A network that cannot be described as a policy file.
-    #[error("architecture: {0:?}")]
+    #[error("architecture: {0}")]
     Arch(policy_runtime::ArchError),
     /// The encoder refused (e.g. a non-finite weight).
-    #[error("policy encoding refused: {0:?}")]
+    #[error("policy encoding refused: {0}")]
     Encode(policy_runtime::EncodeError),
     /// A policy file that does not decode.
-    #[error("policy file: {0:?}")]
+    #[error("policy file: {0}")]
     Decode(policy_runtime::DecodeError),
     /// The policy does not take the glider's 7 features.
-    #[error("policy shape: {0:?}")]
+    #[error("policy shape: {0}")]
     Shape(policy_runtime::ShapeError),
     /// Body or task parameters.
     #[error("{0}")]
     Param(String),
     /// Reading or writing a file.
-    #[error("{path}: {source}")]
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,
