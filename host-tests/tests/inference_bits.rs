@@ -67,6 +67,12 @@ fn state(a: [f32; 6]) -> State<f32> {
     }
 }
 
+#[test]
+fn extreme_inputs_are_what_they_say() {
+    assert_eq!(EXTREMES[2].to_bits(), 1);
+    assert_eq!(EXTREMES[4].to_bits(), 0x0040_0000);
+}
+
 fn uniform_state(rng: &mut ChaCha8Rng) -> State<f32> {
     state([
         rng.gen_range(-50.0..200.0),
@@ -81,10 +87,10 @@ fn uniform_state(rng: &mut ChaCha8Rng) -> State<f32> {
 const EXTREMES: [f32; 18] = [
     0.0,
     -0.0,
-    f32::from_bits(1), // smallest denormal
-    -f32::from_bits(1),
-    f32::from_bits(0x0040_0000), // a mid denormal, 5.9e-39
-    -f32::from_bits(0x0040_0000),
+    1e-45, // the smallest denormal, f32::from_bits(1)
+    -1e-45,
+    5.877_472e-39, // a mid denormal, 2^-127 = f32::from_bits(0x0040_0000)
+    -5.877_472e-39,
     1e-30,
     1e30,
     -1e30,
