@@ -98,9 +98,13 @@
 //! ## Host timings
 //! `cargo bench -p policy-runtime --bench forward`, one forward pass
 //! (softsign), on this project's shared 2-core development VM (x86-64,
-//! noisy): 7→64→64→1 ≈ 3.2 µs, 7→128→128→1 ≈ 14.0 µs, 7→128→128→128→1
-//! ≈ 27.1 µs (same through [`forward_dyn`]). The one sequential accumulator
-//! that fixes the summation order bounds host speed by the add latency.
+//! noisy; one run, the plain one-row loop of the first version measured in
+//! the same session in brackets): 7→64→64→1 ≈ 1.10 µs (5.66 µs),
+//! 7→128→128→1 ≈ 3.94 µs (29.0 µs), 7→128→128→128→1 ≈ 7.40 µs (55.1 µs),
+//! ≈ 6.9 µs through [`forward_dyn`]. The kernel runs eight output neurons
+//! side by side, eight independent add chains, while each neuron keeps the
+//! fixed summation order. On a Cortex-M4F it executes 2.66 instructions per
+//! multiply-accumulate (`firmware/qemu-cortex-m4/FIGURES.md`).
 #![no_std]
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
