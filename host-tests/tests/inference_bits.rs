@@ -531,7 +531,7 @@ fn check_network(
     }
 
     eprintln!(
-        "{label}: {checked} of the {} states (every {stride}th) bit-identical across DynController (trainer eval) / Controller \
+        "{label}: {checked} of the {} states (stride {stride}) bit-identical across DynController (trainer eval) / Controller \
          (and forward_dyn on 1/8) ({} along flights, {} uniform, {} extreme; {nan} NaN actions compared as \
          NaN), plus {flown} torques of trainer::eval::fly f32 flights",
         st.all.len(),
