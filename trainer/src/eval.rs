@@ -185,7 +185,9 @@ fn fly_r<R: Real>(
     let md = *ctl.view().metadata();
     let params = Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho))
         .map_err(|e| EvalError::Param(e.to_string()))?;
-    let task = TaskConfig::<R>::new(objective).with_substeps(md.substeps);
+    let mut task = TaskConfig::<R>::new(objective).with_substeps(md.substeps);
+    // Fly at the control interval the policy was trained with.
+    task.dt = R::from_f64(md.dt);
     let start = State {
         x: R::from_f64(x0),
         theta: R::from_f64(theta0),
