@@ -28,7 +28,13 @@ fn run(elf: &Path, board: Board) -> RunOutput {
 }
 
 fn fly_on(board: Board) {
-    let elf = build_firmware("default", None, &[]).unwrap_or_else(|e| panic!("{e}"));
+    fly_policy_on(board, "default", &default_policy_path(), false);
+}
+
+/// Builds the firmware with `policy` embedded (`None` in the build: the
+/// default), flies it on `board` and compares every bit with the host.
+fn fly_policy_on(board: Board, name: &str, policy: &Path, embed: bool) {
+    let elf = build_firmware(name, embed.then_some(policy), &[]).unwrap_or_else(|e| panic!("{e}"));
     let run = run(&elf, board);
     assert_eq!(
         run.code,
@@ -39,7 +45,7 @@ fn fly_on(board: Board) {
         run.stderr
     );
     let device = parse_flight(&run.stdout).unwrap_or_else(|e| panic!("{e}\n{}", run.stdout));
-    let policy = std::fs::read(default_policy_path()).expect("read the default policy");
+    let policy = std::fs::read(policy).expect("read the policy");
     let host = host_policy_flight(&policy).unwrap_or_else(|e| panic!("{e}"));
     let diff = flight_differences(&device, &host);
     assert!(
@@ -70,6 +76,24 @@ fn cortex_m4_flies_the_host_flight_bit_for_bit() {
 fn cortex_m7_flies_the_host_flight_bit_for_bit() {
     if qemu_required("cortex_m7_flies_the_host_flight_bit_for_bit") {
         fly_on(CORTEX_M7);
+    }
+}
+
+/// The trained policies committed under `policies/` fly on the emulated
+/// Cortex-M4F exactly as on the host.
+#[test]
+fn cortex_m4_flies_the_trained_policies_bit_for_bit() {
+    if !qemu_required("cortex_m4_flies_the_trained_policies_bit_for_bit") {
+        return;
+    }
+    let trained: Vec<_> = host_tests::committed_policies()
+        .into_iter()
+        .filter(|p| p.extension().and_then(|e| e.to_str()) == Some("policy"))
+        .collect();
+    eprintln!("{} trained policies under policies/", trained.len());
+    for p in trained {
+        let name = p.file_stem().unwrap().to_string_lossy().into_owned();
+        fly_policy_on(CORTEX_M4, &name, &p, true);
     }
 }
 
