@@ -93,7 +93,11 @@ pub struct Config {
     pub init_std: f64,
     /// Sampled steps per gradient step (256).
     pub batch_size: usize,
-    /// Adam step size before annealing (1e-4).
+    /// Adam step size before annealing (1e-4). Measured: 3e-4 learned more
+    /// slowly per episode on the time task (median |x_T − 100| of the
+    /// stochastic landings from episode 600 on: 48 at 3e-4 vs 34 at 1e-4,
+    /// seed 1), so the
+    /// reference value stays.
     pub learning_rate: f32,
     /// Annealing rate a: lr/(1 + a·t) and c_max = 1 + C/(1 + a·t), t the
     /// gradient step (2e-7).
@@ -102,7 +106,8 @@ pub struct Config {
     pub adam_beta1: f32,
     /// Adam β2 (0.999).
     pub adam_beta2: f32,
-    /// Adam ε (1.2e-7... the reference value, rounded to 1e-7 here).
+    /// Adam ε (1e-7; the reference code's is ≈ 1.2e-7, the difference is
+    /// immaterial next to √v̂ of the gradients seen here).
     pub adam_eps: f32,
     /// L2 coefficient added to the gradient (1e-6).
     pub l2: f32,
@@ -123,6 +128,9 @@ pub struct Config {
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,
     /// Threads that split each batch (deterministic for a given count).
+    /// 1 by default: on the shared 2-core machine a second thread made a
+    /// gradient step slower (benches/racer.rs), and one core per run lets the
+    /// time and energy runs train side by side.
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
