@@ -128,9 +128,10 @@ pub struct Config {
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,
     /// Threads that split each batch (deterministic for a given count).
-    /// 1 by default: on the shared 2-core machine a second thread made a
-    /// gradient step slower (benches/racer.rs), and one core per run lets the
-    /// time and energy runs train side by side.
+    /// 1 by default, so that the time and energy runs train side by side on
+    /// the 2-core machine. benches/racer.rs: 2 threads take a gradient step
+    /// in 1.07 ms instead of 1.63 ms on an idle machine, but 4.26 ms instead
+    /// of 1.83 ms while the other core is busy.
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
