@@ -7,6 +7,7 @@
 //! input standardisation frozen at the start of training.
 
 use crate::racer::{Racer, OUT_M};
+use crate::simulate::row;
 use glider_core::{wrap_angle, Episode, Objective, Outcome, Params, Real, State, TaskConfig};
 use policy_runtime::{
     encode, Activation, AlignedBytes, Arch, DynController, Evaluation, Metadata, PolicySpec,
@@ -151,30 +152,6 @@ impl Flight {
     }
 }
 
-fn to_f32<R: Real>(s: &State<R>) -> State<f32> {
-    State {
-        x: s.x.to_f64() as f32,
-        y: s.y.to_f64() as f32,
-        theta: s.theta.to_f64() as f32,
-        u: s.u.to_f64() as f32,
-        v: s.v.to_f64() as f32,
-        w: s.w.to_f64() as f32,
-    }
-}
-
-fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Vec<f64> {
-    vec![
-        t.to_f64(),
-        s.x.to_f64(),
-        s.y.to_f64(),
-        s.theta.to_f64(),
-        s.u.to_f64(),
-        s.v.to_f64(),
-        s.w.to_f64(),
-        tau,
-    ]
-}
-
 fn fly_r<R: Real>(
     ctl: &mut DynController<'_>,
     objective: Objective,
@@ -196,8 +173,8 @@ fn fly_r<R: Real>(
     let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
     let mut rows = Vec::new();
     let outcome = loop {
-        let a = ctl.action(&to_f32(ep.state()));
-        let mut r = row(ep.time(), ep.state(), 0.0);
+        let a = ctl.action(&ep.state().cast::<f32>());
+        let mut r = row(ep.time(), ep.state(), 0.0).to_vec();
         let step = ep
             .step(R::from_f64(a as f64))
             .map_err(|e| EvalError::Param(e.to_string()))?;
@@ -208,7 +185,7 @@ fn fly_r<R: Real>(
         }
     };
     let last_tau = rows.last().map_or(0.0, |r: &Vec<f64>| r[7]);
-    rows.push(row(ep.time(), ep.state(), last_tau));
+    rows.push(row(ep.time(), ep.state(), last_tau).to_vec());
     let s = ep.state();
     Ok(Flight {
         outcome: outcome.name().into(),

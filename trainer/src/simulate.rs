@@ -135,7 +135,8 @@ pub struct SimResult {
     pub energy: f64,
 }
 
-fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Row {
+/// The CSV row of state `s` at time `t` with torque `tau` (every value as f64).
+pub fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Row {
     [
         t.to_f64(),
         s.x.to_f64(),
