@@ -449,6 +449,12 @@ impl SplitMix64 {
 /// Seed of the test policy.
 pub const TEST_POLICY_SEED: u64 = 2019;
 
+/// Input standardisation of the test networks, per feature (u, v, w, x, y,
+/// cos θ, sin θ): a plausible mean over a flight.
+pub const TEST_MEAN: [f32; 7] = [1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0];
+/// Input scale (1/std) of the test networks, per feature.
+pub const TEST_SCALE: [f32; 7] = [1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0];
+
 /// The untrained test policy the firmware embeds by default: the paper's
 /// network shape (7 → 128 → 128 → 128 → 1, softsign), Glorot-uniform
 /// weights from [`TEST_POLICY_SEED`] (the output layer's ×3, so that the
@@ -475,9 +481,8 @@ pub fn test_policy_spec() -> PolicySpec {
     }
     PolicySpec {
         arch,
-        // Features (u, v, w, x, y, cos θ, sin θ).
-        mean: vec![1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0],
-        scale: vec![1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0],
+        mean: TEST_MEAN.to_vec(),
+        scale: TEST_SCALE.to_vec(),
         weights,
         metadata: Metadata {
             beta: 0.1,

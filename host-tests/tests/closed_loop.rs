@@ -15,7 +15,7 @@ use policy_runtime::{AlignedBytes, DynController, PolicyView};
 use std::path::Path;
 use std::process::Command;
 use trainer::eval::{actor_spec, encode_spec, fly, Precision};
-use trainer::racer::{Config, Racer, Standardizer};
+mod common;
 
 /// One row: t, x, y, θ, u, v, w, τ (τ of the interval that starts here; the
 /// landing row repeats the last torque, as `glider eval` writes it).
@@ -286,17 +286,7 @@ fn f32_flights_equal_glider_eval_bit_for_bit_and_f64_within_tolerance() {
         .collect();
     assert!(!policies.is_empty(), "no committed policy");
     // A trainer-exported network with random weights.
-    let mut racer = Racer::new(Config {
-        hidden: vec![64, 64],
-        seed: 7,
-        output_init_scale: 1.0,
-        ..Config::default()
-    })
-    .expect("config");
-    racer.norm = Some(Standardizer {
-        mean: [1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0],
-        scale: [1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0],
-    });
+    let racer = common::seeded_racer(&[64, 64], 7);
     let spec = actor_spec(&racer, "closed_loop 64x64 seed 7", None).expect("export");
     let exported = dir.join("exported.policy");
     std::fs::write(&exported, encode_spec(&spec).expect("encode").as_bytes()).expect("write");

@@ -13,21 +13,11 @@ use policy_runtime::{
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use trainer::eval::{actor_spec, encode_spec, fly, Precision};
-use trainer::racer::{Config, Racer, Standardizer};
+mod common;
 
 /// A trainer network of hidden widths `hidden`, exported by the trainer.
 fn exported(hidden: &[usize]) -> (PolicySpec, Vec<u8>) {
-    let mut racer = Racer::new(Config {
-        hidden: hidden.to_vec(),
-        seed: 3,
-        output_init_scale: 1.0,
-        ..Config::default()
-    })
-    .expect("config");
-    racer.norm = Some(Standardizer {
-        mean: [1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0],
-        scale: [1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0],
-    });
+    let racer = common::seeded_racer(hidden, 3);
     let spec = actor_spec(&racer, "export_chain", None).expect("export");
     let bytes = encode_spec(&spec).expect("encode").as_bytes().to_vec();
     (spec, bytes)

@@ -53,8 +53,8 @@ fn counts() -> (usize, usize, usize) {
 
 /// Mean and 1/std of a plausible standardisation (features u, v, w, x, y,
 /// cos θ, sin θ).
-const MEAN: [f32; N_FEATURES] = [1.0, 0.0, 0.0, 40.0, -25.0, 0.0, 0.0];
-const SCALE: [f32; N_FEATURES] = [1.0, 2.0, 1.0, 1.0 / 40.0, 1.0 / 15.0, 1.0, 1.0];
+const MEAN: [f32; N_FEATURES] = host_tests::TEST_MEAN;
+const SCALE: [f32; N_FEATURES] = host_tests::TEST_SCALE;
 
 fn state(a: [f32; 6]) -> State<f32> {
     State {

@@ -1,0 +1,22 @@
+//! Helpers shared by the closed-loop and export-chain tests.
+
+use host_tests::{TEST_MEAN, TEST_SCALE};
+use trainer::racer::{Config, Racer, Standardizer};
+
+/// A trainer network of hidden widths `hidden` with the seeded initial
+/// weights of `Racer::new` (output layer at full scale, so the policy
+/// steers) and the test standardisation, ready for the trainer's export.
+pub fn seeded_racer(hidden: &[usize], seed: u64) -> Racer {
+    let mut racer = Racer::new(Config {
+        hidden: hidden.to_vec(),
+        seed,
+        output_init_scale: 1.0,
+        ..Config::default()
+    })
+    .expect("config");
+    racer.norm = Some(Standardizer {
+        mean: TEST_MEAN,
+        scale: TEST_SCALE,
+    });
+    racer
+}
