@@ -11,3 +11,4 @@ pub mod nn;
 pub mod plot;
 pub mod racer;
 pub mod simulate;
+pub mod study;

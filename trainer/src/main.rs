@@ -21,6 +21,8 @@ enum Command {
     Train(cli::train::TrainArgs),
     /// Fly a policy file deterministically and report x_T, θ_T, T, E.
     Eval(cli::eval::EvalArgs),
+    /// Summarise training runs: time to the figure, learning curves.
+    Study(cli::study::StudyArgs),
 }
 
 fn main() {
@@ -30,6 +32,7 @@ fn main() {
         Command::Plot(a) => cli::plot::run(a),
         Command::Train(a) => cli::train::run(a),
         Command::Eval(a) => cli::eval::run(a),
+        Command::Study(a) => cli::study::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -275,3 +275,92 @@ pub fn learning_curve_svg(
     root.present().map_err(|e| de(e.to_string()))?;
     Ok(())
 }
+
+/// Palette for several series in one figure.
+const SERIES: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Draws several learning curves in one SVG: for each named series of
+/// (episode, mean |x_T − 100|) points, a line on a log scale, with a dashed
+/// line at `reference` (e.g. the 0.1 landing tolerance) if given.
+///
+/// # Errors
+/// [`PlotError::Empty`] if no series has a finite point; drawing errors.
+pub fn learning_curves_svg(
+    series: &[(String, Vec<(f64, f64)>)],
+    out: &Path,
+    title: &str,
+    reference: Option<f64>,
+) -> Result<(), PlotError> {
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite() && p.1 > 0.0;
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| s.1.iter().filter(finite).copied())
+        .collect();
+    if pts.is_empty() {
+        return Err(PlotError::Empty(title.to_string()));
+    }
+    let de = draw_err(out);
+    let er = range(pts.iter().map(|p| p.0).chain([0.0]), 0.0);
+    let lo = pts
+        .iter()
+        .map(|p| p.1)
+        .chain(reference)
+        .fold(f64::INFINITY, f64::min)
+        .max(1e-4);
+    let hi = pts
+        .iter()
+        .map(|p| p.1)
+        .fold(0.0f64, f64::max)
+        .max(lo * 10.0);
+    let root = SVGBackend::new(out, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| de(e.to_string()))?;
+    let root = root
+        .titled(title, ("sans-serif", 20))
+        .map_err(|e| de(e.to_string()))?;
+    let mut ch = ChartBuilder::on(&root)
+        .margin(12)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(er.clone(), (lo * 0.8..hi * 1.2).log_scale())
+        .map_err(|e| de(e.to_string()))?;
+    ch.configure_mesh()
+        .x_desc("episode")
+        .y_desc("mean |x_T - 100| of training landings")
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+    for (k, (name, s)) in series.iter().enumerate() {
+        let c = SERIES[k % SERIES.len()];
+        ch.draw_series(LineSeries::new(
+            s.iter().filter(finite).copied(),
+            c.stroke_width(2),
+        ))
+        .map_err(|e| de(e.to_string()))?
+        .label(name.as_str())
+        .legend(move |(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], c.stroke_width(2)));
+    }
+    if let Some(r) = reference {
+        ch.draw_series(DashedLineSeries::new(
+            [(er.start, r), (er.end, r)],
+            6,
+            4,
+            BLACK.into(),
+        ))
+        .map_err(|e| de(e.to_string()))?
+        .label(format!("{r}"))
+        .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], BLACK));
+    }
+    ch.configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| de(e.to_string()))?;
+    root.present().map_err(|e| de(e.to_string()))?;
+    Ok(())
+}

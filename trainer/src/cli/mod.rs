@@ -2,4 +2,5 @@
 pub mod eval;
 pub mod plot;
 pub mod simulate;
+pub mod study;
 pub mod train;

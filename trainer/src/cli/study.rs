@@ -1,0 +1,169 @@
+//! `glider study`: time to the figure and learning curves over several runs.
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use serde::Serialize;
+use std::path::PathBuf;
+use trainer::study::{median_or_never, summarize, Figure, RunSummary};
+
+/// Summarise training runs (e.g. one per seed): when each first met the
+/// figure, its best evaluation, the median time to the figure, and the
+/// learning curves.
+#[derive(Debug, Args)]
+pub struct StudyArgs {
+    /// Run directories written by `glider train` (repeat the flag).
+    #[arg(long = "run", required = true)]
+    pub runs: Vec<PathBuf>,
+    /// Episodes per learning-curve point.
+    #[arg(long, default_value_t = 1000)]
+    pub block: u64,
+    /// Largest |x_T − 100| of the figure.
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub dx: f64,
+    /// Largest |θ_T − 45°| of the figure, degrees.
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub dtheta: f64,
+    /// Largest cost (T or E) of the figure [default: 121 time, 4.5 energy].
+    #[arg(long, allow_negative_numbers = true)]
+    pub max_cost: Option<f64>,
+    /// Write the summary as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw the learning curves into this SVG.
+    #[arg(long)]
+    pub svg: Option<PathBuf>,
+    /// Title of the figure.
+    #[arg(long, default_value = "learning curves")]
+    pub title: String,
+}
+
+#[derive(Serialize)]
+struct Study<'a> {
+    runs: &'a [RunSummary],
+    reached_landing: usize,
+    reached_figure: usize,
+    median_wall_s_to_landing: Option<f64>,
+    median_wall_s_to_figure: Option<f64>,
+    median_episodes_to_figure: Option<f64>,
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "not reached".into(), |v| format!("{v:.0}{unit}"))
+}
+
+/// Runs `glider study`.
+///
+/// # Errors
+/// Unreadable run directories, bad thresholds, output errors.
+pub fn run(a: StudyArgs) -> Result<()> {
+    for (name, v) in [("--dx", a.dx), ("--dtheta", a.dtheta)] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} must be finite and positive, got {v}");
+        }
+    }
+    if a.max_cost.is_some_and(|c| !(c.is_finite() && c > 0.0)) {
+        bail!("--max-cost must be finite and positive");
+    }
+    if a.block == 0 {
+        bail!("--block must be at least 1");
+    }
+    let mut runs = Vec::new();
+    for d in &a.runs {
+        let s = summarize(d, None, a.block).with_context(|| format!("run {}", d.display()))?;
+        let figure = Figure {
+            dx: a.dx,
+            dtheta_deg: a.dtheta,
+            max_cost: a.max_cost.unwrap_or(s.figure.max_cost),
+        };
+        runs.push(summarize(d, Some(figure), a.block)?);
+    }
+    println!("| run | seed | episodes | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |");
+    println!("|---|---|---|---|---|---|");
+    for r in &runs {
+        let hit = |h: &Option<trainer::study::EvalRow>| {
+            h.as_ref().map_or_else(
+                || "not reached".to_string(),
+                |h| format!("{:.0} s, ep {}", h.wall_s, h.episode),
+            )
+        };
+        let best = r.best.as_ref().map_or_else(
+            || "—".to_string(),
+            |b| {
+                format!(
+                    "{:.3}, {:.2}°, {:.1}, {:.2} (ep {})",
+                    b.x_t, b.theta_t_deg, b.t, b.e, b.episode
+                )
+            },
+        );
+        println!(
+            "| {} | {} | {} | {} | {} | {} |",
+            r.run,
+            r.seed,
+            r.episodes,
+            hit(&r.first_landing),
+            hit(&r.first_figure),
+            best
+        );
+    }
+    let to_landing: Vec<Option<f64>> = runs
+        .iter()
+        .map(|r| r.first_landing.as_ref().map(|h| h.wall_s))
+        .collect();
+    let to_figure: Vec<Option<f64>> = runs
+        .iter()
+        .map(|r| r.first_figure.as_ref().map(|h| h.wall_s))
+        .collect();
+    let ep_figure: Vec<Option<f64>> = runs
+        .iter()
+        .map(|r| r.first_figure.as_ref().map(|h| h.episode as f64))
+        .collect();
+    let study = Study {
+        runs: &runs,
+        reached_landing: to_landing.iter().flatten().count(),
+        reached_figure: to_figure.iter().flatten().count(),
+        median_wall_s_to_landing: median_or_never(&to_landing),
+        median_wall_s_to_figure: median_or_never(&to_figure),
+        median_episodes_to_figure: median_or_never(&ep_figure),
+    };
+    println!(
+        "figure reached by {}/{} runs; median time to it {} (landing tolerance alone: {}/{}, median {})",
+        study.reached_figure,
+        runs.len(),
+        fmt_opt(study.median_wall_s_to_figure, " s"),
+        study.reached_landing,
+        runs.len(),
+        fmt_opt(study.median_wall_s_to_landing, " s"),
+    );
+    println!(
+        "learning curves, mean |x_T - 100| of the stochastic training landings per {} episodes:",
+        a.block
+    );
+    for r in &runs {
+        let pts: Vec<String> = r
+            .curve
+            .iter()
+            .map(|p| format!("{:.2}", p.mean_abs_dx))
+            .collect();
+        println!("  {} (seed {}): {}", r.run, r.seed, pts.join(", "));
+    }
+    if let Some(p) = &a.json {
+        let text = serde_json::to_string_pretty(&study)?;
+        std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.svg {
+        let series: Vec<(String, Vec<(f64, f64)>)> = runs
+            .iter()
+            .map(|r| {
+                (
+                    format!("seed {}", r.seed),
+                    r.curve
+                        .iter()
+                        .map(|c| (c.episode as f64, c.mean_abs_dx))
+                        .collect(),
+                )
+            })
+            .collect();
+        trainer::plot::learning_curves_svg(&series, p, &a.title, Some(a.dx))?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}

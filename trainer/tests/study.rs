@@ -1,0 +1,220 @@
+//! `glider study` and trainer::study: time to the figure, medians, curves,
+//! read from constructed run directories.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use trainer::study::{learning_curve, summarize, Figure};
+
+fn run_dir(
+    name: &str,
+    objective: &str,
+    seed: u64,
+    evals: &[(u64, f64, &str, f64, f64, f64, f64)],
+) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("glider-study-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(
+        d.join("config.toml"),
+        format!("objective = \"{objective}\"\nseed = {seed}\n"),
+    )
+    .unwrap();
+    let mut s = String::from("episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n");
+    for (ep, wall, out, x, th, t, e) in evals {
+        s += &format!(
+            "{ep},{},{},{wall},{out},{x},{th},{t},{e}\n",
+            ep * 200,
+            ep * 190
+        );
+    }
+    std::fs::write(d.join("evals.csv"), s).unwrap();
+    let mut s = String::from("episode,env_steps,x_T,theta_T,T,E,return,outcome\n");
+    for ep in 1..=25u64 {
+        // Blocks of 10: landings at 100 ± 4, 100 ± 2, then 100 ± 1 (one out of bounds).
+        let dx = match ep {
+            1..=10 => 4.0,
+            11..=20 => 2.0,
+            _ => 1.0,
+        };
+        let (x, out) = if ep == 23 {
+            (-50.5, "out_of_bounds")
+        } else {
+            (100.0 + if ep % 2 == 0 { dx } else { -dx }, "landed")
+        };
+        s += &format!("{ep},{},{x},40,120,3,10,{out}\n", ep * 200);
+    }
+    std::fs::write(d.join("episodes.csv"), s).unwrap();
+    d
+}
+
+fn time_runs() -> Vec<PathBuf> {
+    vec![
+        // Lands within tolerance at 50 s but T = 125; meets T ≤ 121 at 90 s.
+        run_dir(
+            "t1",
+            "time",
+            1,
+            &[
+                (10, 20.0, "landed", 80.0, 10.0, 100.0, 5.0),
+                (20, 50.0, "landed", 100.05, 45.5, 125.0, 9.0),
+                (30, 90.0, "landed", 99.95, 44.2, 120.5, 9.0),
+                (40, 130.0, "landed", 100.2, 45.0, 119.0, 9.0),
+                (50, 170.0, "landed", 100.01, 45.1, 118.0, 9.0),
+            ],
+        ),
+        run_dir(
+            "t2",
+            "time",
+            2,
+            &[
+                (10, 30.0, "out_of_bounds", 200.1, 0.0, 300.0, 5.0),
+                (20, 60.0, "landed", 100.0, 45.0, 121.0, 9.0),
+            ],
+        ),
+        run_dir(
+            "t3",
+            "time",
+            3,
+            &[(10, 40.0, "landed", 100.0, 47.0, 110.0, 9.0)],
+        ),
+    ]
+}
+
+#[test]
+fn first_hits_best_and_curve() {
+    let runs = time_runs();
+    let s = summarize(&runs[0], None, 10).unwrap();
+    assert_eq!(
+        s.figure,
+        Figure {
+            dx: 0.1,
+            dtheta_deg: 1.0,
+            max_cost: 121.0
+        }
+    );
+    assert_eq!(s.seed, 1);
+    assert_eq!(s.first_landing.as_ref().unwrap().episode, 20);
+    assert_eq!(s.first_figure.as_ref().unwrap().episode, 30);
+    assert_eq!(s.first_figure.as_ref().unwrap().wall_s, 90.0);
+    // 119 at episode 40 misses x by 0.2; the best within tolerance is 118.
+    assert_eq!(s.best.as_ref().unwrap().t, 118.0);
+    assert_eq!(s.episodes, 25);
+    let c: Vec<(u64, f64, usize)> = s
+        .curve
+        .iter()
+        .map(|p| (p.episode, p.mean_abs_dx, p.landings))
+        .collect();
+    assert_eq!(c, vec![(10, 4.0, 10), (20, 2.0, 10), (25, 1.0, 4)]);
+    // Exactly at the bound counts (T = 121); a perch 2° off does not.
+    assert_eq!(
+        summarize(&runs[1], None, 10)
+            .unwrap()
+            .first_figure
+            .unwrap()
+            .episode,
+        20
+    );
+    assert!(summarize(&runs[2], None, 10)
+        .unwrap()
+        .first_landing
+        .is_none());
+    let e = run_dir(
+        "e1",
+        "energy",
+        7,
+        &[
+            (10, 5.0, "landed", 100.0, 45.0, 140.0, 4.6),
+            (20, 9.0, "landed", 100.0, 45.0, 140.0, 4.4),
+        ],
+    );
+    let s = summarize(&e, None, 10).unwrap();
+    assert_eq!(s.figure.max_cost, 4.5);
+    assert_eq!(s.first_figure.unwrap().episode, 20);
+}
+
+fn glider(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_glider"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn study_cli_median_json_svg() {
+    let runs = time_runs();
+    let json = runs[0].with_file_name(format!("glider-study-{}.json", std::process::id()));
+    let svg = json.with_extension("svg");
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--run",
+        s(&runs[1]),
+        "--run",
+        s(&runs[2]),
+        "--block",
+        "10",
+        "--json",
+        s(&json),
+        "--svg",
+        s(&svg),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("figure reached by 2/3 runs; median time to it 90 s"),
+        "{out}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["reached_figure"], 2);
+    assert_eq!(v["median_wall_s_to_figure"], 90.0);
+    assert_eq!(v["median_episodes_to_figure"], 30.0);
+    assert_eq!(v["runs"][0]["first_figure"]["episode"], 30);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("seed 3"));
+    // With a looser cost bound run 1 meets it at its first tolerance landing.
+    let o = glider(&["study", "--run", s(&runs[0]), "--max-cost", "130"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("median time to it 50 s"));
+    // Two of three never reach T ≤ 100: no median.
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--run",
+        s(&runs[1]),
+        "--run",
+        s(&runs[2]),
+        "--max-cost",
+        "100",
+    ]);
+    assert!(String::from_utf8_lossy(&o.stdout)
+        .contains("figure reached by 0/3 runs; median time to it not reached"));
+}
+
+#[test]
+fn study_cli_errors() {
+    let o = glider(&["study", "--run", "/nonexistent/run"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.starts_with("error: run /nonexistent/run") && err.contains("config.toml"),
+        "{err}"
+    );
+    let runs = time_runs();
+    let o = glider(&["study", "--run", s(&runs[0]), "--dx", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--dx must be finite and positive"));
+    // A damaged evals.csv names the file and row.
+    let bad = run_dir("bad", "time", 4, &[(10, 1.0, "landed", 1.0, 1.0, 1.0, 1.0)]);
+    std::fs::write(bad.join("evals.csv"), "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n10,2000,1900,zz,landed,1,1,1,1\n").unwrap();
+    let o = glider(&["study", "--run", s(&bad)]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("evals.csv") && err.contains("row 1") && err.contains("\"zz\""),
+        "{err}"
+    );
+    assert!(learning_curve(&bad.join("missing.csv"), 10).is_err());
+}
