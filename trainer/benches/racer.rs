@@ -2,8 +2,9 @@
 //! single-precision GEMM peak (as matrixmultiply's sgemm reaches it on a large
 //! square product, one thread).
 //!
-//! `cargo bench -p trainer --bench racer` prints, for 1 and 2 threads, the
-//! time of one gradient step (batch 256, 7→128→128→128→3), the gradient
+//! `cargo bench -p trainer --bench racer` prints, for the default network
+//! (7→64→64→64→3) and the reference code's (7→128→128→128→3), batch 256,
+//! 1 and 2 threads, the time of one gradient step, the gradient
 //! samples per second, the FLOP rate that implies (forward + backward =
 //! 3 GEMMs per layer, 2 FLOP per multiply–accumulate) and its ratio to the
 //! sgemm peak.
@@ -48,9 +49,10 @@ fn main() {
         "sgemm 1024³, 1 thread: {:.1} GFLOP/s (the peak used below)",
         peak / 1e9
     );
-    for threads in [1usize, 2] {
+    for (hidden, threads) in [(64usize, 1usize), (64, 2), (128, 1), (128, 2)] {
         let cfg = Config {
             threads,
+            hidden: vec![hidden; 3],
             ..Config::default()
         };
         let macs = cfg
@@ -78,7 +80,7 @@ fn main() {
         let samples = batch as f64 / best;
         let flops = samples * 6.0 * macs as f64;
         println!(
-            "threads {threads}: {:.3} ms per gradient step, {:.0} gradient samples/s, {:.1} GFLOP/s = {:.0}% of the 1-thread sgemm peak ({:.0}% of 2 × peak)",
+            "7-{hidden}x3-3, threads {threads}: {:.3} ms per gradient step, {:.0} gradient samples/s, {:.1} GFLOP/s = {:.0}% of the 1-thread sgemm peak ({:.0}% of 2 × peak)",
             best * 1e3,
             samples,
             flops / 1e9,

@@ -499,6 +499,13 @@ pub fn sample_loss(x: &SampleIn) -> SampleOut {
 /// to 0: `q_ret[t] = scale·r[t] + γ·(v[t+1] + min(1, ρ[t+1])·(q_ret[t+1] − q[t+1]))`,
 /// with `q_ret[n−1] = scale·r[n−1] + γ·v_end` (`v_end` = 0 after a terminal
 /// state, V(s_T) after a truncation).
+///
+/// Computed in f32 as `q_ret[t] = a_t + b_t·q_ret[t+1]` with
+/// `a_t = scale·r[t] + γ·(v[t+1] − c·q[t+1])`, `b_t = γ·c`, `c = min(1, ρ[t+1])`:
+/// the only serial dependency is one multiply and one add per step (this
+/// loop runs for every sampled step, it was 40% of a gradient step when it
+/// carried the f64 form). A refresh from `from` gives the same bits as one
+/// from the end when the later entries did not change.
 #[allow(clippy::too_many_arguments)]
 pub fn retrace(
     rewards: &[f32],
@@ -516,14 +523,22 @@ pub fn retrace(
         return;
     }
     let from = from.min(n - 1);
-    for t in (0..=from).rev() {
-        let next = if t + 1 == n {
-            v_end
-        } else {
-            let c = (rho[t + 1] as f64).min(1.0);
-            v[t + 1] as f64 + c * (q_ret[t + 1] as f64 - q[t + 1] as f64)
-        };
-        q_ret[t] = (scale * rewards[t] as f64 + gamma * next) as f32;
+    let (scale, gamma) = (scale as f32, gamma as f32);
+    let mut next = if from + 1 == n {
+        q_ret[from] = scale * rewards[from] + gamma * v_end as f32;
+        if from == 0 {
+            return;
+        }
+        q_ret[from]
+    } else {
+        q_ret[from + 1]
+    };
+    let top = if from + 1 == n { from - 1 } else { from };
+    for t in (0..=top).rev() {
+        let c = rho[t + 1].min(1.0);
+        let a = scale * rewards[t] + gamma * (v[t + 1] - c * q[t + 1]);
+        next = a + (gamma * c) * next;
+        q_ret[t] = next;
     }
 }
 
@@ -1240,6 +1255,41 @@ mod tests {
         // Truncated: bootstrap from V(s_T) = 1.5, γ = 0.5.
         retrace(&r, &v, &q, &rho, 1.5, 1.0, 0.5, &mut qr, 2);
         assert!((qr[2] - (3.0 + 0.75)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn retrace_partial_refresh_equals_full_and_f64_form() {
+        let n = 300;
+        let f = |k: usize, a: f64| ((k as f64 * a).sin() * 1.7) as f32;
+        let r: Vec<f32> = (0..n).map(|k| f(k, 0.37)).collect();
+        let v: Vec<f32> = (0..n).map(|k| f(k, 0.11)).collect();
+        let q: Vec<f32> = (0..n).map(|k| f(k, 0.23)).collect();
+        let rho: Vec<f32> = (0..n).map(|k| 0.3 + f(k, 0.05).abs()).collect();
+        let mut full = vec![0.0f32; n];
+        retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, &mut full, n);
+        for from in [0, 1, 150, n - 2, n - 1] {
+            let mut part = full.clone();
+            part[..=from].iter_mut().for_each(|x| *x = f32::NAN);
+            retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, &mut part, from);
+            assert_eq!(
+                part.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                full.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                "from {from}"
+            );
+        }
+        // The f64 recursion as the docs state it.
+        let mut want = vec![0.0f64; n];
+        want[n - 1] = 0.8 * r[n - 1] as f64 + 0.4;
+        for t in (0..n - 1).rev() {
+            let c = (rho[t + 1] as f64).min(1.0);
+            want[t] = 0.8 * r[t] as f64 + v[t + 1] as f64 + c * (want[t + 1] - q[t + 1] as f64);
+        }
+        for t in 0..n {
+            assert!(
+                (full[t] as f64 - want[t]).abs() < 1e-4 * (1.0 + want[t].abs()),
+                "t {t}"
+            );
+        }
     }
 
     #[test]

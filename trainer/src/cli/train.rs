@@ -52,7 +52,8 @@ pub struct TrainArgs {
     #[arg(long, default_value_t = 10)]
     pub eval_every: u64,
     /// Export the best periodic evaluation (lands within 0.1 and 1°, then
-    /// least T or E; else the closest landing) instead of the last network.
+    /// least T or E; else the landing nearest that tolerance, measured as
+    /// max(|x_T − 100|/0.1, |θ_T − 45°|/1°)) instead of the last network.
     #[arg(long)]
     pub keep_best: bool,
     /// Stop at the first episode end after this many minutes of wall-clock
@@ -91,12 +92,16 @@ fn read_config(path: &Path) -> Result<Config> {
 }
 
 /// Lower is better: (0, cost) for a landing within 0.1 and 1°, else
-/// (1, |x_T − 100|).
+/// (1, distance to that tolerance: max(|x_T − 100|/0.1, |θ_T − 45°|/1°)),
+/// so a landing at the target with a wrong perch angle does not beat one a
+/// little off with the right angle.
 fn score(f: &Flight, energy: bool) -> (u8, f64) {
     if f.within(0.1, 1.0) {
         (0, if energy { f.e } else { f.t })
     } else if f.outcome == "landed" {
-        (1, (f.x_t - 100.0).abs())
+        let dx = (f.x_t - 100.0).abs() / 0.1;
+        let dth = (f.theta_t_deg - 45.0).abs();
+        (1, dx.max(dth))
     } else {
         (2, f64::INFINITY)
     }
