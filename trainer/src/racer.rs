@@ -85,7 +85,12 @@ pub struct Config {
     pub substeps: u32,
     /// Seed of the one random generator of the run.
     pub seed: u64,
-    /// Hidden layer widths (3 × 128, softsign).
+    /// Hidden layer widths, softsign. Default 3 × 64; the reference code's
+    /// 3 × 128 costs about 2.5× the time per gradient step here (see
+    /// `benches/racer.rs`) and learned no faster per episode on the time task
+    /// (seed 1, mean |x_T − 100| of the stochastic landings per 1000
+    /// episodes: 3 × 64 at learning rate 3e-4 56.2, 26.1, 2.3, 0.70, 0.40;
+    /// 3 × 128 at 1e-4 50.6, 30.7, 7.7, 0.81, 0.61).
     pub hidden: Vec<usize>,
     /// Multiplier of the output layer's initial weights (0.1).
     pub output_init_scale: f32,
@@ -93,11 +98,11 @@ pub struct Config {
     pub init_std: f64,
     /// Sampled steps per gradient step (256).
     pub batch_size: usize,
-    /// Adam step size before annealing (1e-4). Measured: 3e-4 learned more
-    /// slowly per episode on the time task (median |x_T − 100| of the
-    /// stochastic landings from episode 600 on: 48 at 3e-4 vs 34 at 1e-4,
-    /// seed 1), so the
-    /// reference value stays.
+    /// Adam step size before annealing. Default 3e-4 (the reference code's
+    /// is 1e-4). Measured on the time task, seed 1, 3 × 64 network, mean
+    /// |x_T − 100| of the stochastic landings per 1000 episodes: 1e-4 74.4,
+    /// 47.5, 42.9, 34.3, 28.2; 3e-4 56.2, 26.1, 2.3, 0.70, 0.40; 1e-3 48.1,
+    /// 23.8, 9.1. (With 3 × 128, 3e-4 had learned more slowly than 1e-4.)
     pub learning_rate: f32,
     /// Annealing rate a: lr/(1 + a·t) and c_max = 1 + C/(1 + a·t), t the
     /// gradient step (2e-7).
@@ -145,11 +150,11 @@ impl Default for Config {
             body_rho: 200.0,
             substeps: glider_core::DEFAULT_SUBSTEPS,
             seed: 1,
-            hidden: vec![128, 128, 128],
+            hidden: vec![64, 64, 64],
             output_init_scale: 0.1,
             init_std: 0.2f64.sqrt(),
             batch_size: 256,
-            learning_rate: 1e-4,
+            learning_rate: 3e-4,
             anneal_rate: 2e-7,
             adam_beta1: 0.9,
             adam_beta2: 0.999,

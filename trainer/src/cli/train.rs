@@ -433,3 +433,44 @@ pub fn run(a: TrainArgs) -> Result<()> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use trainer::eval::Precision;
+
+    fn flight(outcome: &str, x_t: f64, theta_t_deg: f64, t: f64, e: f64) -> Flight {
+        Flight {
+            outcome: outcome.into(),
+            x_t,
+            theta_t_deg,
+            t,
+            e,
+            steps: 0,
+            precision: Precision::F64,
+            x0: 0.0,
+            theta0: 0.0,
+            rows: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn keep_best_ranking() {
+        let at_figure = flight("landed", 100.05, 45.5, 130.0, 9.0);
+        let faster = flight("landed", 99.95, 44.5, 125.0, 12.0);
+        let wrong_angle = flight("landed", 100.001, 103.0, 110.0, 2.0);
+        let near = flight("landed", 100.3, 46.0, 140.0, 2.0);
+        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
+        // Within tolerance: least T (time) or E (energy).
+        assert!(score(&faster, false) < score(&at_figure, false));
+        assert!(score(&at_figure, true) < score(&faster, true));
+        // Any landing within tolerance beats every other flight.
+        assert!(score(&at_figure, false) < score(&wrong_angle, false));
+        // Outside it, distance to the tolerance in units of it: 3 (x off by
+        // 0.3) beats 58 (perch 58° off), whatever the cost.
+        let (tier, d) = score(&near, false);
+        assert!(tier == 1 && (d - 3.0).abs() < 1e-9, "{d}");
+        assert!(score(&near, false) < score(&wrong_angle, false));
+        assert!(score(&wrong_angle, true) < score(&oob, true));
+    }
+}

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# The issue-4 seed study: the default configuration, β = 0.1, ρ* = 200,
+# time- and energy-optimal, seeds 1 2 3, each run stopped after MINUTES of
+# wall-clock (default 30). Two runs at a time, one core each (the time and
+# energy runs of one seed side by side), so each run has one core of this
+# 2-core machine. Then `glider study` per objective:
+#   results/seed-study/OBJ.md     table: first evaluation within tolerance /
+#                                 at the figure (wall s, episode), best flight
+#   results/seed-study/OBJ.json   the same, with the learning curves
+#   results/seed-study/OBJ.svg    learning curves of the three seeds
+# Run directories: runs/study/OBJ-sSEED (a killed study resumes them).
+# Seed 1's policies are published as the committed ones:
+#   policies/OBJ-b0.1-r200.policy, .json (evaluation), .csv (episodes),
+#   -evals.csv, -flight.csv, -learning.svg, -flight.svg
+# Each run is deterministic in its step count: `glider train --objective OBJ
+# --seed 1 --keep-best --steps N` with N the env_steps of its JSON gives the
+# same policy file, bit for bit, on any machine.
+#
+# Usage: scripts/seed-study.sh [MINUTES]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MINUTES=${1:-30}
+cargo build --release -p trainer --bin glider
+OUT=results/seed-study
+mkdir -p runs/study "$OUT"
+# One binary for the whole study, even if the tree is rebuilt meanwhile.
+G=runs/study/glider
+[[ -x "$G" && -f runs/study/time-s1/config.toml ]] || cp target/release/glider "$G"
+
+one() {
+  local OBJ=$1 SEED=$2 RUN=runs/study/$1-s$2
+  if [[ -f "$RUN/checkpoint.bin" ]]; then
+    "$G" train --resume "$RUN" --keep-best --minutes "$MINUTES" --steps 1000000000
+  else
+    "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" --keep-best \
+      --minutes "$MINUTES" --steps 1000000000 \
+      --out "$RUN/$OBJ.policy" --run-dir "$RUN"
+  fi
+}
+
+for SEED in 1 2 3; do
+  one time "$SEED" > "runs/study/time-s$SEED.log" 2>&1 &
+  P1=$!
+  one energy "$SEED" > "runs/study/energy-s$SEED.log" 2>&1 &
+  P2=$!
+  wait $P1
+  wait $P2
+  tail -n 1 "runs/study/time-s$SEED.log" "runs/study/energy-s$SEED.log"
+done
+
+for OBJ in time energy; do
+  "$G" study --run runs/study/$OBJ-s1 --run runs/study/$OBJ-s2 --run runs/study/$OBJ-s3 \
+    --json "$OUT/$OBJ.json" --svg "$OUT/$OBJ.svg" \
+    --title "$OBJ-optimal, default config, seeds 1-3: stochastic training landings" \
+    | tee "$OUT/$OBJ.md"
+done
+
+for OBJ in time energy; do
+  RUN=runs/study/$OBJ-s1 NAME=$OBJ-b0.1-r200
+  cp "$RUN/$OBJ.policy" "policies/$NAME.policy"
+  cp "$RUN/$OBJ.json" "policies/$NAME.json"
+  cp "$RUN/episodes.csv" "policies/$NAME.csv"
+  cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
+  "$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
+  "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.svg" \
+      --title "$NAME: stochastic training landings (seed 1)"
+  "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.svg" \
+      --title "$NAME: deterministic flight from the origin"
+done
