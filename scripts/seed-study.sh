@@ -9,12 +9,16 @@
 #   results/seed-study/OBJ.json   the same, with the learning curves
 #   results/seed-study/OBJ.svg    learning curves of the three seeds
 # Run directories: runs/study/OBJ-sSEED (a killed study resumes them).
-# Seed 1's policies are published as the committed ones:
+# The committed policies are published from the study: time-optimal from
+# seed $TIME_SEED (default 3, the run whose best flight is within the landing
+# tolerance with the least T), energy-optimal from seed $ENERGY_SEED
+# (default 1):
 #   policies/OBJ-b0.1-r200.policy, .json (evaluation), .csv (episodes),
 #   -evals.csv, -flight.csv, -learning.svg, -flight.svg
 # Each run is deterministic in its step count: `glider train --objective OBJ
-# --seed 1 --keep-best --steps N` with N the env_steps of its JSON gives the
+# --seed S --keep-best --steps N` with N the env_steps of its JSON gives the
 # same policy file, bit for bit, on any machine.
+# Only the publishing step: PUBLISH_ONLY=1 scripts/seed-study.sh
 #
 # Usage: scripts/seed-study.sh [MINUTES]
 set -euo pipefail
@@ -38,7 +42,10 @@ one() {
   fi
 }
 
+TIME_SEED=${TIME_SEED:-3}
+ENERGY_SEED=${ENERGY_SEED:-1}
 for SEED in 1 2 3; do
+  [[ -n "${PUBLISH_ONLY:-}" ]] && break
   one time "$SEED" > "runs/study/time-s$SEED.log" 2>&1 &
   P1=$!
   one energy "$SEED" > "runs/study/energy-s$SEED.log" 2>&1 &
@@ -49,6 +56,7 @@ for SEED in 1 2 3; do
 done
 
 for OBJ in time energy; do
+  [[ -n "${PUBLISH_ONLY:-}" ]] && break
   "$G" study --run runs/study/$OBJ-s1 --run runs/study/$OBJ-s2 --run runs/study/$OBJ-s3 \
     --json "$OUT/$OBJ.json" --svg "$OUT/$OBJ.svg" \
     --title "$OBJ-optimal, default config, seeds 1-3: stochastic training landings" \
@@ -56,14 +64,15 @@ for OBJ in time energy; do
 done
 
 for OBJ in time energy; do
-  RUN=runs/study/$OBJ-s1 NAME=$OBJ-b0.1-r200
+  if [[ $OBJ == time ]]; then S=$TIME_SEED; else S=$ENERGY_SEED; fi
+  RUN=runs/study/$OBJ-s$S NAME=$OBJ-b0.1-r200
   cp "$RUN/$OBJ.policy" "policies/$NAME.policy"
   cp "$RUN/$OBJ.json" "policies/$NAME.json"
   cp "$RUN/episodes.csv" "policies/$NAME.csv"
   cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
   "$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
   "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.svg" \
-      --title "$NAME: stochastic training landings (seed 1)"
+      --title "$NAME: stochastic training landings (seed $S)"
   "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.svg" \
       --title "$NAME: deterministic flight from the origin"
 done

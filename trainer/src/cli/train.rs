@@ -12,8 +12,10 @@ use std::time::Instant;
 use trainer::eval::{actor_spec, encode_spec, fly, Flight, Precision};
 use trainer::racer::{Config, EpisodeSummary, ObjectiveName, Racer, RacerError};
 
-/// Default training budget in environment steps.
-pub const DEFAULT_STEPS: u64 = 1_000_000;
+/// Default training budget in environment steps: about what one core of
+/// the 2-core development machine trains in 30 minutes with the default
+/// config (2.36 M in the seed study, two runs side by side).
+pub const DEFAULT_STEPS: u64 = 2_500_000;
 
 /// Train a policy with Racer / ReF-ER (paper section 3.1).
 #[derive(Debug, Args)]
@@ -39,7 +41,7 @@ pub struct TrainArgs {
     /// A TOML file with any fields of the training config.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Environment steps to train for (in total, across resumes).
+    /// Environment steps to train for, in total across resumes [default: 2,500,000].
     #[arg(long)]
     pub steps: Option<u64>,
     /// Run directory [default: runs/<policy name>-s<seed>].
