@@ -46,11 +46,13 @@ fn run_dir(
     d
 }
 
-fn time_runs() -> Vec<PathBuf> {
+/// Each test passes its own `tag`: tests run in parallel and must not write
+/// each other's directories.
+fn time_runs(tag: &str) -> Vec<PathBuf> {
     vec![
         // Lands within tolerance at 50 s but T = 125; meets T ≤ 121 at 90 s.
         run_dir(
-            "t1",
+            &format!("{tag}-t1"),
             "time",
             1,
             &[
@@ -62,7 +64,7 @@ fn time_runs() -> Vec<PathBuf> {
             ],
         ),
         run_dir(
-            "t2",
+            &format!("{tag}-t2"),
             "time",
             2,
             &[
@@ -71,7 +73,7 @@ fn time_runs() -> Vec<PathBuf> {
             ],
         ),
         run_dir(
-            "t3",
+            &format!("{tag}-t3"),
             "time",
             3,
             &[(10, 40.0, "landed", 100.0, 47.0, 110.0, 9.0)],
@@ -81,7 +83,7 @@ fn time_runs() -> Vec<PathBuf> {
 
 #[test]
 fn first_hits_best_and_curve() {
-    let runs = time_runs();
+    let runs = time_runs("hits");
     let s = summarize(&runs[0], None, 10).unwrap();
     assert_eq!(
         s.figure,
@@ -144,7 +146,7 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn study_cli_median_json_svg() {
-    let runs = time_runs();
+    let runs = time_runs("cli");
     let json = runs[0].with_file_name(format!("glider-study-{}.json", std::process::id()));
     let svg = json.with_extension("svg");
     let o = glider(&[
@@ -203,7 +205,7 @@ fn study_cli_errors() {
         err.starts_with("error: run /nonexistent/run") && err.contains("config.toml"),
         "{err}"
     );
-    let runs = time_runs();
+    let runs = time_runs("errors");
     let o = glider(&["study", "--run", s(&runs[0]), "--dx", "-1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dx must be finite and positive"));
