@@ -68,11 +68,5 @@ for OBJ in time energy; do
   RUN=runs/study/$OBJ-s$S NAME=$OBJ-b0.1-r200
   cp "$RUN/$OBJ.policy" "policies/$NAME.policy"
   cp "$RUN/$OBJ.json" "policies/$NAME.json"
-  cp "$RUN/episodes.csv" "policies/$NAME.csv"
-  cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
-  "$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
-  "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.svg" \
-      --title "$NAME: stochastic training landings (seed $S)"
-  "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.svg" \
-      --title "$NAME: deterministic flight from the origin"
+  scripts/publish-policy.sh "$G" "$RUN" "$NAME" "$S"
 done

@@ -30,13 +30,7 @@ train() {
     nice -n 10 "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" \
       --keep-best --out "policies/$NAME.policy" --run-dir "$RUN" "$@"
   fi
-  cp "$RUN/episodes.csv" "policies/$NAME.csv"
-  cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
-  "$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
-  "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.svg" \
-      --title "$NAME: stochastic training landings (seed $SEED)"
-  "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.svg" \
-      --title "$NAME: deterministic flight from the origin"
+  scripts/publish-policy.sh "$G" "$RUN" "$NAME" "$SEED"
 }
 
 train time "$@" > "runs/time-s$SEED.log" 2>&1 &
