@@ -242,16 +242,20 @@ pub fn learning_curve(path: &Path, block: u64) -> Result<(u64, Vec<CurvePoint>),
     Ok((last, curve))
 }
 
-/// Summarises one run directory against `figure` (default: the issue's
-/// figure for the run's objective).
+/// Summarises one run directory against the figure that `figure` gives for
+/// the run's objective (e.g. [`Figure::for_objective`]).
 ///
 /// # Errors
 /// Missing or malformed files.
-pub fn summarize(dir: &Path, figure: Option<Figure>, block: u64) -> Result<RunSummary, StudyError> {
+pub fn summarize(
+    dir: &Path,
+    figure: impl FnOnce(ObjectiveName) -> Figure,
+    block: u64,
+) -> Result<RunSummary, StudyError> {
     let cfg_path = dir.join("config.toml");
     let text = std::fs::read_to_string(&cfg_path).map_err(|e| read_err(&cfg_path, e))?;
     let cfg: Config = toml::from_str(&text).map_err(|e| parse_err(&cfg_path, e.to_string()))?;
-    let figure = figure.unwrap_or_else(|| Figure::for_objective(cfg.objective));
+    let figure = figure(cfg.objective);
     let evals = read_evals(&dir.join("evals.csv"))?;
     let (episodes, curve) = learning_curve(&dir.join("episodes.csv"), block)?;
     let cost = |r: &EvalRow| match cfg.objective {

@@ -84,7 +84,7 @@ fn time_runs(tag: &str) -> Vec<PathBuf> {
 #[test]
 fn first_hits_best_and_curve() {
     let runs = time_runs("hits");
-    let s = summarize(&runs[0], None, 10).unwrap();
+    let s = summarize(&runs[0], Figure::for_objective, 10).unwrap();
     assert_eq!(
         s.figure,
         Figure {
@@ -108,14 +108,14 @@ fn first_hits_best_and_curve() {
     assert_eq!(c, vec![(10, 4.0, 10), (20, 2.0, 10), (25, 1.0, 4)]);
     // Exactly at the bound counts (T = 121); a perch 2° off does not.
     assert_eq!(
-        summarize(&runs[1], None, 10)
+        summarize(&runs[1], Figure::for_objective, 10)
             .unwrap()
             .first_figure
             .unwrap()
             .episode,
         20
     );
-    assert!(summarize(&runs[2], None, 10)
+    assert!(summarize(&runs[2], Figure::for_objective, 10)
         .unwrap()
         .first_landing
         .is_none());
@@ -128,7 +128,7 @@ fn first_hits_best_and_curve() {
             (20, 9.0, "landed", 100.0, 45.0, 140.0, 4.4),
         ],
     );
-    let s = summarize(&e, None, 10).unwrap();
+    let s = summarize(&e, Figure::for_objective, 10).unwrap();
     assert_eq!(s.figure.max_cost, 4.5);
     assert_eq!(s.first_figure.unwrap().episode, 20);
 }

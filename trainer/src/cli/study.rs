@@ -68,13 +68,12 @@ pub fn run(a: StudyArgs) -> Result<()> {
     }
     let mut runs = Vec::new();
     for d in &a.runs {
-        let s = summarize(d, None, a.block).with_context(|| format!("run {}", d.display()))?;
-        let figure = Figure {
+        let figure = |o| Figure {
             dx: a.dx,
             dtheta_deg: a.dtheta,
-            max_cost: a.max_cost.unwrap_or(s.figure.max_cost),
+            max_cost: a.max_cost.unwrap_or(Figure::for_objective(o).max_cost),
         };
-        runs.push(summarize(d, Some(figure), a.block)?);
+        runs.push(summarize(d, figure, a.block).with_context(|| format!("run {}", d.display()))?);
     }
     println!("| run | seed | episodes | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |");
     println!("|---|---|---|---|---|---|");
