@@ -126,6 +126,11 @@ pub struct Config {
     pub updates_per_step: f64,
     /// Discount γ (1: episodes end by landing).
     pub gamma: f64,
+    /// Retrace λ: the trace is cut by c = λ·min(1, ρ) (1, as FACTS.md's
+    /// Retrace, which has no λ). Below 1 the targets lean on the learned V
+    /// and Q sooner: less variance from the ≈ 260 noisy actions of a flight,
+    /// more bias from the critic.
+    pub retrace_lambda: f64,
     /// ReF-ER C: c_max = 1 + C/(1 + a·t) (1).
     pub refer_c: f64,
     /// ReF-ER D: target far-policy fraction of the memory (0.05).
@@ -164,6 +169,7 @@ impl Default for Config {
             warmup_steps: 1 << 13,
             updates_per_step: 1.0,
             gamma: 1.0,
+            retrace_lambda: 1.0,
             refer_c: 1.0,
             refer_d: 0.05,
             refer_eta: 1e-4,
@@ -172,6 +178,14 @@ impl Default for Config {
         }
     }
 }
+
+/// The first bytes of a checkpoint file ([`Racer::save`]).
+pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
+
+/// Checkpoint layout version, after [`CHECKPOINT_MAGIC`] as a little-endian
+/// u16; the postcard body follows. Changes whenever the serialised state
+/// changes (2: `Config::retrace_lambda`).
+pub const CHECKPOINT_VERSION: u16 = 2;
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -197,6 +211,20 @@ pub enum RacerError {
         path: String,
         /// The cause.
         source: std::io::Error,
+    },
+    /// A checkpoint written by another version of the trainer (or not a
+    /// checkpoint at all).
+    #[error(
+        "checkpoint {path} is not a version-{expected} Racer checkpoint ({found}); \
+         resume it with the glider build that wrote it"
+    )]
+    Version {
+        /// The file.
+        path: String,
+        /// What the header holds.
+        found: String,
+        /// [`CHECKPOINT_VERSION`].
+        expected: u16,
     },
     /// A checkpoint that does not decode.
     #[error("checkpoint {path} does not decode: {source}")]
@@ -253,6 +281,12 @@ impl Config {
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
             return bad(format!("gamma must lie in (0, 1], got {}", self.gamma));
+        }
+        if !(0.0..=1.0).contains(&self.retrace_lambda) {
+            return bad(format!(
+                "retrace_lambda must lie in [0, 1], got {}",
+                self.retrace_lambda
+            ));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
             return bad(format!(
@@ -501,12 +535,12 @@ pub fn sample_loss(x: &SampleIn) -> SampleOut {
 }
 
 /// Retrace targets of one episode, backwards from step `from` (inclusive)
-/// to 0: `q_ret[t] = scale·r[t] + γ·(v[t+1] + min(1, ρ[t+1])·(q_ret[t+1] − q[t+1]))`,
+/// to 0: `q_ret[t] = scale·r[t] + γ·(v[t+1] + λ·min(1, ρ[t+1])·(q_ret[t+1] − q[t+1]))`,
 /// with `q_ret[n−1] = scale·r[n−1] + γ·v_end` (`v_end` = 0 after a terminal
 /// state, V(s_T) after a truncation).
 ///
 /// Computed in f32 as `q_ret[t] = a_t + b_t·q_ret[t+1]` with
-/// `a_t = scale·r[t] + γ·(v[t+1] − c·q[t+1])`, `b_t = γ·c`, `c = min(1, ρ[t+1])`:
+/// `a_t = scale·r[t] + γ·(v[t+1] − c·q[t+1])`, `b_t = γ·c`, `c = λ·min(1, ρ[t+1])`:
 /// the only serial dependency is one multiply and one add per step (this
 /// loop runs for every sampled step, it was 40% of a gradient step when it
 /// carried the f64 form). A refresh from `from` gives the same bits as one
@@ -520,6 +554,7 @@ pub fn retrace(
     v_end: f64,
     scale: f64,
     gamma: f64,
+    lambda: f64,
     q_ret: &mut [f32],
     from: usize,
 ) {
@@ -528,7 +563,7 @@ pub fn retrace(
         return;
     }
     let from = from.min(n - 1);
-    let (scale, gamma) = (scale as f32, gamma as f32);
+    let (scale, gamma, lambda) = (scale as f32, gamma as f32, lambda as f32);
     let mut next = if from + 1 == n {
         q_ret[from] = scale * rewards[from] + gamma * v_end as f32;
         if from == 0 {
@@ -540,7 +575,7 @@ pub fn retrace(
     };
     let top = if from + 1 == n { from - 1 } else { from };
     for t in (0..=top).rev() {
-        let c = rho[t + 1].min(1.0);
+        let c = lambda * rho[t + 1].min(1.0);
         let a = scale * rewards[t] + gamma * (v[t + 1] - c * q[t + 1]);
         next = a + (gamma * c) * next;
         q_ret[t] = next;
@@ -600,7 +635,7 @@ impl StoredEpisode {
     fn len(&self) -> usize {
         self.action.len()
     }
-    fn refresh(&mut self, scale: f64, gamma: f64, from: usize) {
+    fn refresh(&mut self, scale: f64, gamma: f64, lambda: f64, from: usize) {
         let v_end = if self.terminal {
             0.0
         } else {
@@ -614,6 +649,7 @@ impl StoredEpisode {
             v_end,
             scale,
             gamma,
+            lambda,
             &mut self.q_ret,
             from,
         );
@@ -917,10 +953,10 @@ impl Racer {
         } else {
             1.0
         };
-        let (scale, gamma) = (self.reward_scale, self.cfg.gamma);
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma, self.cfg.retrace_lambda);
         for e in mem.episodes.iter_mut() {
             let n = e.len();
-            e.refresh(scale, gamma, n);
+            e.refresh(scale, gamma, lambda, n);
         }
         let c_max = self.c_max();
         self.memory.count_far(c_max);
@@ -1069,11 +1105,11 @@ impl Racer {
         // Refresh Retrace of the sampled episodes from the latest sampled step.
         self.batch_idx.sort_unstable_by(|a, b| b.cmp(a));
         let mut last_e = usize::MAX;
-        let (scale, gamma) = (self.reward_scale, self.cfg.gamma);
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma, self.cfg.retrace_lambda);
         for &(e, t) in self.batch_idx.iter() {
             if e != last_e {
                 last_e = e;
-                self.memory.episodes[e].refresh(scale, gamma, t);
+                self.memory.episodes[e].refresh(scale, gamma, lambda, t);
             }
         }
         self.beta_ref = update_beta(
@@ -1096,10 +1132,14 @@ impl Racer {
             path: path.display().to_string(),
             source,
         };
-        let bytes = postcard::to_stdvec(self).map_err(|source| RacerError::Codec {
+        let body = postcard::to_stdvec(self).map_err(|source| RacerError::Codec {
             path: path.display().to_string(),
             source,
         })?;
+        let mut bytes = Vec::with_capacity(CHECKPOINT_MAGIC.len() + 2 + body.len());
+        bytes.extend_from_slice(CHECKPOINT_MAGIC);
+        bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        bytes.extend_from_slice(&body);
         let tmp = path.with_extension("tmp");
         std::fs::write(&tmp, bytes).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)
@@ -1114,10 +1154,23 @@ impl Racer {
             path: path.display().to_string(),
             source,
         })?;
-        let mut r: Racer = postcard::from_bytes(&bytes).map_err(|source| RacerError::Codec {
-            path: path.display().to_string(),
-            source,
-        })?;
+        let n = CHECKPOINT_MAGIC.len();
+        let version = match bytes.get(..n + 2) {
+            Some(h) if &h[..n] == CHECKPOINT_MAGIC => Some(u16::from_le_bytes([h[n], h[n + 1]])),
+            _ => None,
+        };
+        if version != Some(CHECKPOINT_VERSION) {
+            return Err(RacerError::Version {
+                path: path.display().to_string(),
+                found: version.map_or("no checkpoint header".into(), |v| format!("version {v}")),
+                expected: CHECKPOINT_VERSION,
+            });
+        }
+        let mut r: Racer =
+            postcard::from_bytes(&bytes[n + 2..]).map_err(|source| RacerError::Codec {
+                path: path.display().to_string(),
+                source,
+            })?;
         r.cfg.validate()?;
         r.memory.reindex();
         Ok(r)
@@ -1249,7 +1302,7 @@ mod tests {
         let q = [0.1f32, 0.3, 0.9];
         let rho = [1.0f32, 0.5, 2.0];
         let mut qr = [0.0f32; 3];
-        retrace(&r, &v, &q, &rho, 0.0, 2.0, 1.0, &mut qr, 2);
+        retrace(&r, &v, &q, &rho, 0.0, 2.0, 1.0, 1.0, &mut qr, 2);
         // q_ret[2] = 2·3 = 6
         // q_ret[1] = 2·(−0.5) + 0.6 + min(1, 2)·(6 − 0.9) = −1 + 0.6 + 5.1 = 4.7
         // q_ret[0] = 2·1 + 0.4 + 0.5·(4.7 − 0.3) = 2 + 0.4 + 2.2 = 4.6
@@ -1258,8 +1311,22 @@ mod tests {
             assert!((a - b).abs() < 1e-6, "{qr:?}");
         }
         // Truncated: bootstrap from V(s_T) = 1.5, γ = 0.5.
-        retrace(&r, &v, &q, &rho, 1.5, 1.0, 0.5, &mut qr, 2);
+        retrace(&r, &v, &q, &rho, 1.5, 1.0, 0.5, 1.0, &mut qr, 2);
         assert!((qr[2] - (3.0 + 0.75)).abs() < 1e-6);
+        // λ = 0.5 halves every trace coefficient.
+        retrace(&r, &v, &q, &rho, 0.0, 2.0, 1.0, 0.5, &mut qr, 2);
+        // q_ret[1] = −1 + 0.6 + 0.5·1·(6 − 0.9) = 2.15
+        // q_ret[0] = 2 + 0.4 + 0.5·0.5·(2.15 − 0.3) = 2.8625
+        let want = [2.8625f32, 2.15, 6.0];
+        for (a, b) in qr.iter().zip(want) {
+            assert!((a - b).abs() < 1e-6, "{qr:?}");
+        }
+        // λ = 0: one-step targets r + γ·V(s').
+        retrace(&r, &v, &q, &rho, 0.0, 2.0, 1.0, 0.0, &mut qr, 2);
+        assert!(
+            (qr[0] - 2.4).abs() < 1e-6 && (qr[1] + 0.4).abs() < 1e-6,
+            "{qr:?}"
+        );
     }
 
     #[test]
@@ -1271,11 +1338,11 @@ mod tests {
         let q: Vec<f32> = (0..n).map(|k| f(k, 0.23)).collect();
         let rho: Vec<f32> = (0..n).map(|k| 0.3 + f(k, 0.05).abs()).collect();
         let mut full = vec![0.0f32; n];
-        retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, &mut full, n);
+        retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, 1.0, &mut full, n);
         for from in [0, 1, 150, n - 2, n - 1] {
             let mut part = full.clone();
             part[..=from].iter_mut().for_each(|x| *x = f32::NAN);
-            retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, &mut part, from);
+            retrace(&r, &v, &q, &rho, 0.4, 0.8, 1.0, 1.0, &mut part, from);
             assert_eq!(
                 part.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
                 full.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),

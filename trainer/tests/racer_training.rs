@@ -71,6 +71,33 @@ fn resume_equals_uninterrupted_and_threads_are_deterministic() {
 }
 
 #[test]
+fn checkpoints_refuse_other_versions_and_corruption() {
+    let dir = std::env::temp_dir().join(format!("racer-ckpt-version-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("checkpoint.bin");
+    run(tiny(7), 2).save(&path).unwrap();
+    let good = std::fs::read(&path).unwrap();
+    assert_eq!(&good[..12], trainer::racer::CHECKPOINT_MAGIC);
+    let mut bumped = good.clone();
+    bumped[12] = bumped[12].wrapping_add(1);
+    let headless = good[14..].to_vec();
+    let mut cut = good.clone();
+    cut.truncate(good.len() / 2);
+    for (name, bytes, want) in [
+        ("bumped", bumped, "(version 3)"),
+        ("headless", headless, "no checkpoint header"),
+        ("cut", cut, "does not decode"),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = Racer::load(&p).expect_err(name).to_string();
+        assert!(e.contains(want) && e.contains(name), "{name}: {e}");
+    }
+    assert!(Racer::load(&path).is_ok());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn a_non_finite_weight_stops_training() {
     let mut r = run(tiny(5), 1);
     while r.norm.is_none() {

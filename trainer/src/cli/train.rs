@@ -50,8 +50,11 @@ pub struct TrainArgs {
     /// Continue the run in this directory from its last checkpoint.
     #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir"])]
     pub resume: Option<PathBuf>,
-    /// Deterministic evaluation from the origin every this many episodes.
-    #[arg(long, default_value_t = 10)]
+    /// Deterministic evaluation from the origin every this many episodes
+    /// (one flight costs ≈ 5 ms, an episode of training ≈ 190 ms: evaluating
+    /// every episode costs ≈ 3% and gives `--keep-best` every network to
+    /// choose from).
+    #[arg(long, default_value_t = 1)]
     pub eval_every: u64,
     /// Export the best periodic evaluation (lands within 0.1 and 1°, then
     /// least T or E; else the landing nearest that tolerance, measured as
