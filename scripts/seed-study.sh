@@ -12,7 +12,7 @@
 # The committed policies are published from the study: time-optimal from
 # seed $TIME_SEED (default 3, the run whose best flight is within the landing
 # tolerance with the least T), energy-optimal from seed $ENERGY_SEED
-# (default 1):
+# (default 2, the least E):
 #   policies/OBJ-b0.1-r200.policy, .json (evaluation), .csv (episodes),
 #   -evals.csv, -flight.csv, -learning.svg, -flight.svg
 # Each run is deterministic in its step count: `glider train --objective OBJ
@@ -43,7 +43,7 @@ one() {
 }
 
 TIME_SEED=${TIME_SEED:-3}
-ENERGY_SEED=${ENERGY_SEED:-1}
+ENERGY_SEED=${ENERGY_SEED:-2}
 for SEED in 1 2 3; do
   [[ -n "${PUBLISH_ONLY:-}" ]] && break
   one time "$SEED" > "runs/study/time-s$SEED.log" 2>&1 &

@@ -94,9 +94,17 @@ pub struct Config {
     pub hidden: Vec<usize>,
     /// Multiplier of the output layer's initial weights (0.1).
     pub output_init_scale: f32,
-    /// Initial policy std σ (√0.2 ≈ 0.447).
+    /// Initial policy std σ (√0.2 ≈ 0.447). Measured on the time task,
+    /// seed 3, against the default's mean |x_T − 100| of the last 100
+    /// stochastic landings (2.42 at episode 2,000, 0.48 at 3,000, 0.27 at
+    /// 4,000): 0.2 gave 24.6 at 3,000 (σ settles at 0.27), 0.1 gave 23.6 at
+    /// 4,000 (σ 0.15), 1.0 gave 55.8 at 800 (default 36.1; σ 1.22). σ is
+    /// learned, but stays near where the first few hundred episodes put it.
     pub init_std: f64,
-    /// Sampled steps per gradient step (256).
+    /// Sampled steps per gradient step (256). 128 makes a step 1.7× cheaper
+    /// but learned far more slowly per episode (time task, seed 3: mean
+    /// |x_T − 100| of the last 100 landings 44.9 at episode 2,000, default
+    /// 2.42).
     pub batch_size: usize,
     /// Adam step size before annealing. Default 3e-4 (the reference code's
     /// is 1e-4). Measured on the time task, seed 1, 3 × 64 network, mean
@@ -129,7 +137,10 @@ pub struct Config {
     /// Retrace λ: the trace is cut by c = λ·min(1, ρ) (1, as FACTS.md's
     /// Retrace, which has no λ). Below 1 the targets lean on the learned V
     /// and Q sooner: less variance from the ≈ 260 noisy actions of a flight,
-    /// more bias from the critic.
+    /// more bias from the critic. Measured on the time task, seed 3: λ = 0.95
+    /// and 0.8 left the mean |x_T − 100| of the last 100 landings at 18.0 and
+    /// 24.8 at episode 4,000 (default 0.27): the biased targets undervalue
+    /// the landing bonus and the flights stop short, as SAC's and PPO's do.
     pub retrace_lambda: f64,
     /// ReF-ER C: c_max = 1 + C/(1 + a·t) (1).
     pub refer_c: f64,
