@@ -130,7 +130,10 @@ pub struct Config {
     /// gradient step; the observation standardisation is taken from them.
     /// Not given in FACTS.md; 2^13 here (about 40 episodes).
     pub warmup_steps: usize,
-    /// Gradient steps per environment step (1).
+    /// Gradient steps per environment step (1). 0.5 (time task, seed 3,
+    /// 2.5 M env steps in 18 minutes) had no evaluation within the landing
+    /// tolerance, its flights near x_G took T ≈ 131–133; the default was
+    /// within tolerance 13 times by then, best T 129.6.
     pub updates_per_step: f64,
     /// Discount γ (1: episodes end by landing).
     pub gamma: f64,
@@ -144,7 +147,9 @@ pub struct Config {
     pub retrace_lambda: f64,
     /// ReF-ER C: c_max = 1 + C/(1 + a·t) (1).
     pub refer_c: f64,
-    /// ReF-ER D: target far-policy fraction of the memory (0.05).
+    /// ReF-ER D: target far-policy fraction of the memory (0.05). 0.1
+    /// (time task, seed 3, 25 minutes) landed as the default did (best T
+    /// within tolerance 129.6 against 129.6 by the same wall-clock).
     pub refer_d: f64,
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,

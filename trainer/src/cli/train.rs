@@ -52,7 +52,7 @@ pub struct TrainArgs {
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation from the origin every this many episodes
     /// (one flight costs ≈ 5 ms, an episode of training ≈ 190 ms: evaluating
-    /// every episode costs ≈ 3% and gives `--keep-best` every network to
+    /// every episode costs ≈ 3–5% and gives `--keep-best` every network to
     /// choose from).
     #[arg(long, default_value_t = 1)]
     pub eval_every: u64,
