@@ -1148,14 +1148,12 @@ impl Racer {
             path: path.display().to_string(),
             source,
         };
-        let body = postcard::to_stdvec(self).map_err(|source| RacerError::Codec {
+        let mut header = CHECKPOINT_MAGIC.to_vec();
+        header.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
+        let bytes = postcard::to_extend(self, header).map_err(|source| RacerError::Codec {
             path: path.display().to_string(),
             source,
         })?;
-        let mut bytes = Vec::with_capacity(CHECKPOINT_MAGIC.len() + 2 + body.len());
-        bytes.extend_from_slice(CHECKPOINT_MAGIC);
-        bytes.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-        bytes.extend_from_slice(&body);
         let tmp = path.with_extension("tmp");
         std::fs::write(&tmp, bytes).map_err(io)?;
         std::fs::rename(&tmp, path).map_err(io)
