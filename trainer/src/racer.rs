@@ -161,6 +161,19 @@ pub struct Config {
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
+    /// σ annealing (not in the reference code): from this environment step
+    /// on, σ is held at or below the cap
+    /// `max(sigma_final, sigma_anneal_from · 2^(−(t − start)/sigma_anneal_halflife))`
+    /// (t in environment steps), so that once the landings are reliable the
+    /// critic learns the value of a nearly deterministic policy, which is
+    /// the one that is evaluated and exported. `None`: σ is learned freely.
+    pub sigma_anneal_start: Option<u64>,
+    /// The cap at `sigma_anneal_start`.
+    pub sigma_anneal_from: f64,
+    /// Environment steps per halving of the σ cap.
+    pub sigma_anneal_halflife: f64,
+    /// The lowest σ cap.
+    pub sigma_final: f64,
 }
 
 impl Default for Config {
@@ -191,6 +204,10 @@ impl Default for Config {
             refer_eta: 1e-4,
             threads: 1,
             checkpoint_every: 200,
+            sigma_anneal_start: None,
+            sigma_anneal_from: 0.6,
+            sigma_anneal_halflife: 2e5,
+            sigma_final: 0.1,
         }
     }
 }
@@ -200,8 +217,8 @@ pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 
 /// Checkpoint layout version, after [`CHECKPOINT_MAGIC`] as a little-endian
 /// u16; the postcard body follows. Changes whenever the serialised state
-/// changes (2: `Config::retrace_lambda`).
-pub const CHECKPOINT_VERSION: u16 = 2;
+/// changes (2: `Config::retrace_lambda`; 3: the σ annealing fields).
+pub const CHECKPOINT_VERSION: u16 = 3;
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -273,6 +290,9 @@ impl Config {
         pos("adam_eps", self.adam_eps as f64)?;
         pos("refer_c", self.refer_c)?;
         pos("output_init_scale", self.output_init_scale as f64)?;
+        pos("sigma_anneal_from", self.sigma_anneal_from)?;
+        pos("sigma_anneal_halflife", self.sigma_anneal_halflife)?;
+        pos("sigma_final", self.sigma_final)?;
         for (name, v) in [
             ("anneal_rate", self.anneal_rate),
             ("l2", self.l2 as f64),
@@ -824,6 +844,16 @@ impl Racer {
         sigma_of(self.sigma_p as f64)
     }
 
+    /// The σ cap now ([`Config::sigma_anneal_start`]), if annealing has begun.
+    pub fn sigma_cap(&self) -> Option<f64> {
+        let start = self.cfg.sigma_anneal_start?;
+        if self.env_steps < start {
+            return None;
+        }
+        let halvings = (self.env_steps - start) as f64 / self.cfg.sigma_anneal_halflife;
+        Some((self.cfg.sigma_anneal_from * 0.5f64.powf(halvings)).max(self.cfg.sigma_final))
+    }
+
     /// c_max now.
     pub fn c_max(&self) -> f64 {
         1.0 + self.cfg.refer_c / (1.0 + self.cfg.anneal_rate * self.grad_steps as f64)
@@ -1092,6 +1122,12 @@ impl Racer {
         self.sigma_adam
             .step(&mut sp, &[d_sigma_p as f32], AdamSettings { l2: 0.0, ..s });
         self.sigma_p = sp[0];
+        if let Some(cap) = self.sigma_cap() {
+            let p_cap = sigma_param_for(cap) as f32;
+            if self.sigma_p > p_cap {
+                self.sigma_p = p_cap;
+            }
+        }
         if !self.sigma_p.is_finite() || !self.net.params.iter().all(|p| p.is_finite()) {
             return Err(RacerError::Diverged {
                 grad_step: self.grad_steps,
@@ -1426,6 +1462,14 @@ mod tests {
             },
             Config {
                 refer_d: 1.5,
+                ..ok.clone()
+            },
+            Config {
+                sigma_final: 0.0,
+                ..ok.clone()
+            },
+            Config {
+                sigma_anneal_halflife: f64::NAN,
                 ..ok.clone()
             },
         ] {

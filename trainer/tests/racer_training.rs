@@ -139,3 +139,49 @@ fn exported_actor_is_the_trained_mean() {
     let b = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64).unwrap();
     assert_eq!(a, b);
 }
+
+#[test]
+fn sigma_anneal_caps_sigma_on_its_schedule() {
+    let cfg = Config {
+        sigma_anneal_start: Some(3000),
+        sigma_anneal_from: 0.4,
+        sigma_anneal_halflife: 1000.0,
+        sigma_final: 0.15,
+        ..tiny(5)
+    };
+    let mut r = Racer::new(cfg.clone()).unwrap();
+    assert_eq!(r.sigma_cap(), None, "no cap before the start");
+    let mut seen_cap = false;
+    while r.env_steps < 7000 {
+        r.run_episode().unwrap();
+        if let Some(cap) = r.sigma_cap() {
+            let halvings = (r.env_steps - 3000) as f64 / 1000.0;
+            let want = (0.4 * 0.5f64.powf(halvings)).max(0.15);
+            assert!((cap - want).abs() < 1e-12, "cap {cap}, want {want}");
+            // The last gradient step of the episode came after its last
+            // environment step, so under the cap of now.
+            assert!(
+                r.sigma() <= cap * 1.000_01,
+                "σ {} above cap {cap}",
+                r.sigma()
+            );
+            seen_cap = true;
+        }
+    }
+    assert!(seen_cap);
+    assert!(
+        (r.sigma() - 0.15).abs() < 1e-3,
+        "σ ends at the floor, got {}",
+        r.sigma()
+    );
+    // Without annealing the same run keeps a freely learned σ above the floor.
+    let mut free = Racer::new(Config {
+        sigma_anneal_start: None,
+        ..cfg
+    })
+    .unwrap();
+    while free.env_steps < 7000 {
+        free.run_episode().unwrap();
+    }
+    assert!(free.sigma() > 0.3, "free σ {}", free.sigma());
+}
