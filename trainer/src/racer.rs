@@ -19,7 +19,8 @@
 //!    Rewards are divided by √(mean r²) over the memory.
 //! 3. **Q.** Q(s, a) = V(s) − ½·P(s)·((a − m)² − σ²), P = pos(l) > 0: a
 //!    quadratic advantage centred on the mean, so E_π[Q] = V.
-//! 4. **Retrace** (γ = 1), [`retrace`]: Q_ret(t) = r_t + γ·V(s_{t+1}) +
+//! 4. **Retrace** (γ = 1 in the reference code; here 0.99 for the time
+//!    task by default, [`Config::gamma`]), [`retrace`]: Q_ret(t) = r_t + γ·V(s_{t+1}) +
 //!    γ·min(1, ρ_{t+1})·(Q_ret(t+1) − Q(s_{t+1}, a_{t+1})); after a
 //!    terminal state the bootstrap is 0, after a truncation V(s_T). V, Q and
 //!    ρ = π/μ of a step are refreshed each time it is sampled, and its
@@ -135,8 +136,26 @@ pub struct Config {
     /// tolerance, its flights near x_G took T ≈ 131–133; the default was
     /// within tolerance 13 times by then, best T 129.6.
     pub updates_per_step: f64,
-    /// Discount γ (1: episodes end by landing).
-    pub gamma: f64,
+    /// Discount γ. `None` (default): [`Config::default_gamma`] of the
+    /// objective, 0.99 for the time-optimal task and 1 for the
+    /// energy-optimal one (the reference code's γ is 1 for both).
+    /// Measured on the time task, seed 3, 30 minutes on one core each (first
+    /// evaluation within the landing tolerance; T of the exported policy):
+    /// γ = 1: 800 s, T 128.8 (seeds 1, 2: 130.0, 129.3); 0.998: lands short
+    /// (x_T ≈ 82, T ≈ 104 at episode 4,000, as SAC and PPO do); 0.995:
+    /// 286 s, T 129.0; **0.99: 1,185 s, T 124.3** (seed 1: 35 s, T 124.8),
+    /// still falling by ≈ 0.5 per 500 episodes at the end; 0.98: 162 s,
+    /// T 124.9. With γ < 1 the stochastic training landings perch far
+    /// better too (mean |θ_T − 45°| of the last 100: 2–3° against 60°,
+    /// 62° and 4° for γ = 1 at episode 8,000). Two effects: the Retrace
+    /// targets sum ≈ 100 instead of ≈ 250 noisy steps, and the progress
+    /// reward |x_G − x_{t−1}| − |x_G − x_t|, potential-based only for
+    /// γ = 1, now pays early progress more — a push towards fast flights,
+    /// while the landing bonus, paid at the last step, keeps its full
+    /// weight for the decisions that place the landing. The energy task
+    /// keeps γ = 1: its figure is met with it, and γ < 1 was not measured
+    /// there.
+    pub gamma: Option<f64>,
     /// Retrace λ: the trace is cut by c = λ·min(1, ρ) (1, as FACTS.md's
     /// Retrace, which has no λ). Below 1 the targets lean on the learned V
     /// and Q sooner: less variance from the ≈ 260 noisy actions of a flight,
@@ -166,7 +185,16 @@ pub struct Config {
     /// `max(sigma_final, sigma_anneal_from · 2^(−(t − start)/sigma_anneal_halflife))`
     /// (t in environment steps), so that once the landings are reliable the
     /// critic learns the value of a nearly deterministic policy, which is
-    /// the one that is evaluated and exported. `None`: σ is learned freely.
+    /// the one that is evaluated and exported. `None` (default): σ is
+    /// learned freely. Measured on the time task, seed 3 (start 10⁶ steps,
+    /// from 0.6, half-life 2·10⁵ steps, floor 0.1 or 0.25): ReF-ER's β fell
+    /// from 0.90 to 0.002 within 10⁵ steps of the start and stayed at 0 —
+    /// the memory (2^19 steps) still held the wide-σ behaviour, so most
+    /// samples turned far-policy — and no evaluation came within the
+    /// landing tolerance in the 5½ minutes after (stopped at 1,096 s),
+    /// where the default run is within it from 800 s on. σ can only shrink by ≈ 15% per memory
+    /// turnover before the far-policy fraction passes D, i.e. a half-life
+    /// of ≈ 2.6·10⁶ steps, beyond a 30-minute run.
     pub sigma_anneal_start: Option<u64>,
     /// The cap at `sigma_anneal_start`.
     pub sigma_anneal_from: f64,
@@ -197,7 +225,7 @@ impl Default for Config {
             memory_size: 1 << 19,
             warmup_steps: 1 << 13,
             updates_per_step: 1.0,
-            gamma: 1.0,
+            gamma: None,
             retrace_lambda: 1.0,
             refer_c: 1.0,
             refer_d: 0.05,
@@ -270,6 +298,20 @@ pub enum RacerError {
 }
 
 impl Config {
+    /// The discount of `objective` when [`Config::gamma`] is not set.
+    pub fn default_gamma(objective: ObjectiveName) -> f64 {
+        match objective {
+            ObjectiveName::Time => 0.99,
+            ObjectiveName::Energy => 1.0,
+        }
+    }
+
+    /// The discount γ this run uses.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+            .unwrap_or_else(|| Self::default_gamma(self.objective))
+    }
+
     /// Refuses settings that make no sense, with a message naming the field.
     ///
     /// # Errors
@@ -315,8 +357,8 @@ impl Config {
                 return bad(format!("{name} must lie in (0, 1), got {v}"));
             }
         }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return bad(format!("gamma must lie in (0, 1], got {}", self.gamma));
+        if !(self.gamma() > 0.0 && self.gamma() <= 1.0) {
+            return bad(format!("gamma must lie in (0, 1], got {}", self.gamma()));
         }
         if !(0.0..=1.0).contains(&self.retrace_lambda) {
             return bad(format!(
@@ -999,7 +1041,7 @@ impl Racer {
         } else {
             1.0
         };
-        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma, self.cfg.retrace_lambda);
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
         for e in mem.episodes.iter_mut() {
             let n = e.len();
             e.refresh(scale, gamma, lambda, n);
@@ -1157,7 +1199,7 @@ impl Racer {
         // Refresh Retrace of the sampled episodes from the latest sampled step.
         self.batch_idx.sort_unstable_by(|a, b| b.cmp(a));
         let mut last_e = usize::MAX;
-        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma, self.cfg.retrace_lambda);
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
         for &(e, t) in self.batch_idx.iter() {
             if e != last_e {
                 last_e = e;
@@ -1436,6 +1478,22 @@ mod tests {
     }
 
     #[test]
+    fn gamma_defaults_follow_the_objective() {
+        let time = Config::default();
+        assert_eq!(time.gamma(), 0.99);
+        let energy = Config {
+            objective: ObjectiveName::Energy,
+            ..Config::default()
+        };
+        assert_eq!(energy.gamma(), 1.0);
+        let set = Config {
+            gamma: Some(0.9),
+            ..energy
+        };
+        assert_eq!(set.gamma(), 0.9);
+    }
+
+    #[test]
     fn config_refuses_nonsense() {
         let ok = Config::default();
         assert!(ok.validate().is_ok());
@@ -1466,6 +1524,14 @@ mod tests {
             },
             Config {
                 sigma_final: 0.0,
+                ..ok.clone()
+            },
+            Config {
+                gamma: Some(1.5),
+                ..ok.clone()
+            },
+            Config {
+                gamma: Some(0.0),
                 ..ok.clone()
             },
             Config {

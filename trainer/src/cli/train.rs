@@ -237,6 +237,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if let Some(t) = a.threads {
             cfg.threads = t;
         }
+        // Record the discount the run uses (the objective's default unless set).
+        cfg.gamma = Some(cfg.gamma());
         cfg.validate()?;
         if a.eval_every == 0 {
             bail!("--eval-every must be at least 1");
