@@ -12,6 +12,11 @@ fn tiny(seed: u64) -> Config {
         memory_size: 1 << 15,
         substeps: 10,
         learning_rate: 1e-3,
+        // The reference γ: with it this tiny network moves its landings
+        // towards x_G within 300 episodes (with the time task's default
+        // 0.99 it moves them by only ≈ 9 in that budget; the full-size
+        // default is measured in the seed study).
+        gamma: Some(1.0),
         ..Config::default()
     }
 }
@@ -80,11 +85,12 @@ fn checkpoints_refuse_other_versions_and_corruption() {
     assert_eq!(&good[..12], trainer::racer::CHECKPOINT_MAGIC);
     let mut bumped = good.clone();
     bumped[12] = bumped[12].wrapping_add(1);
+    let bumped_msg = format!("(version {})", trainer::racer::CHECKPOINT_VERSION + 1);
     let headless = good[14..].to_vec();
     let mut cut = good.clone();
     cut.truncate(good.len() / 2);
     for (name, bytes, want) in [
-        ("bumped", bumped, "(version 3)"),
+        ("bumped", bumped, bumped_msg.as_str()),
         ("headless", headless, "no checkpoint header"),
         ("cut", cut, "does not decode"),
     ] {
