@@ -143,7 +143,7 @@ pub struct Config {
     /// evaluation within the landing tolerance; T of the exported policy):
     /// γ = 1: 800 s, T 128.8 (seeds 1, 2: 130.0, 129.3); 0.998: lands short
     /// (x_T ≈ 82, T ≈ 104 at episode 4,000, as SAC and PPO do); 0.995:
-    /// 286 s, T 129.0; **0.99: 1,185 s, T 124.3** (seed 1: 35 s, T 124.8),
+    /// 286 s, T 129.0; **0.99: 1,185 s, T 124.3** (seed 1: 35 s, T 124.8; seed 2: 71 s, T 126.0),
     /// still falling by ≈ 0.5 per 500 episodes at the end; 0.98: 162 s,
     /// T 124.9. With γ < 1 the stochastic training landings perch far
     /// better too (mean |θ_T − 45°| of the last 100: 2–3° against 60°,
@@ -192,9 +192,10 @@ pub struct Config {
     /// the memory (2^19 steps) still held the wide-σ behaviour, so most
     /// samples turned far-policy — and no evaluation came within the
     /// landing tolerance in the 5½ minutes after (stopped at 1,096 s),
-    /// where the default run is within it from 800 s on. σ can only shrink by ≈ 15% per memory
-    /// turnover before the far-policy fraction passes D, i.e. a half-life
-    /// of ≈ 2.6·10⁶ steps, beyond a 30-minute run.
+    /// where the same run without annealing is within it from 800 s on
+    /// (both with γ = 1). σ can only shrink by ≈ 15% per memory turnover
+    /// before the far-policy fraction passes D, i.e. a half-life of
+    /// ≈ 2.6·10⁶ steps, beyond a 30-minute run.
     pub sigma_anneal_start: Option<u64>,
     /// The cap at `sigma_anneal_start`.
     pub sigma_anneal_from: f64,
@@ -245,7 +246,8 @@ pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 
 /// Checkpoint layout version, after [`CHECKPOINT_MAGIC`] as a little-endian
 /// u16; the postcard body follows. Changes whenever the serialised state
-/// changes (2: `Config::retrace_lambda`; 3: the σ annealing fields).
+/// changes (2: `Config::retrace_lambda`; 3: the σ annealing fields and
+/// the optional `Config::gamma`).
 pub const CHECKPOINT_VERSION: u16 = 3;
 
 /// Why training cannot go on.
