@@ -35,6 +35,16 @@ fn main() {
         Command::Study(a) => cli::study::run(a),
     };
     if let Err(e) = result {
+        // A reader that closed the pipe (`glider study … | head`) has what
+        // it wanted; the files the command writes are written before it
+        // prints.
+        let closed_pipe = e.chain().any(|c| {
+            c.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        });
+        if closed_pipe {
+            std::process::exit(0);
+        }
         eprintln!("error: {e:#}");
         std::process::exit(2);
     }

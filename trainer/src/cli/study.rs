@@ -2,6 +2,8 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::study::{median_or_never, summarize, Figure, RunSummary};
 
@@ -75,8 +77,11 @@ pub fn run(a: StudyArgs) -> Result<()> {
         };
         runs.push(summarize(d, figure, a.block).with_context(|| format!("run {}", d.display()))?);
     }
-    println!("| run | seed | episodes | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |");
-    println!("|---|---|---|---|---|---|");
+    let mut rep = String::new();
+    writeln!(
+        rep,
+        "| run | seed | episodes | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |")?;
+    writeln!(rep, "|---|---|---|---|---|---|")?;
     for r in &runs {
         let hit = |h: &Option<trainer::study::EvalRow>| {
             h.as_ref().map_or_else(
@@ -93,7 +98,8 @@ pub fn run(a: StudyArgs) -> Result<()> {
                 )
             },
         );
-        println!(
+        writeln!(
+            rep,
             "| {} | {} | {} | {} | {} | {} |",
             r.run,
             r.seed,
@@ -101,7 +107,7 @@ pub fn run(a: StudyArgs) -> Result<()> {
             hit(&r.first_landing),
             hit(&r.first_figure),
             best
-        );
+        )?;
     }
     let to_landing: Vec<Option<f64>> = runs
         .iter()
@@ -123,7 +129,9 @@ pub fn run(a: StudyArgs) -> Result<()> {
         median_wall_s_to_figure: median_or_never(&to_figure),
         median_episodes_to_figure: median_or_never(&ep_figure),
     };
-    println!(
+    writeln!(
+        rep,
+
         "figure reached by {}/{} runs; median time to it {} (landing tolerance alone: {}/{}, median {})",
         study.reached_figure,
         runs.len(),
@@ -131,18 +139,19 @@ pub fn run(a: StudyArgs) -> Result<()> {
         study.reached_landing,
         runs.len(),
         fmt_opt(study.median_wall_s_to_landing, " s"),
-    );
-    println!(
+    )?;
+    writeln!(
+        rep,
         "learning curves, mean |x_T - 100| of the stochastic training landings per {} episodes:",
         a.block
-    );
+    )?;
     for r in &runs {
         let pts: Vec<String> = r
             .curve
             .iter()
             .map(|p| format!("{:.2}", p.mean_abs_dx))
             .collect();
-        println!("  {} (seed {}): {}", r.run, r.seed, pts.join(", "));
+        writeln!(rep, "  {} (seed {}): {}", r.run, r.seed, pts.join(", "))?;
     }
     if let Some(p) = &a.json {
         let text = serde_json::to_string_pretty(&study)?;
@@ -162,7 +171,8 @@ pub fn run(a: StudyArgs) -> Result<()> {
             })
             .collect();
         trainer::plot::learning_curves_svg(&series, p, &a.title, Some(a.dx))?;
-        println!("wrote {}", p.display());
+        writeln!(rep, "wrote {}", p.display())?;
     }
+    std::io::stdout().write_all(rep.as_bytes())?;
     Ok(())
 }
