@@ -36,8 +36,8 @@ fn main() {
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what
-        // it wanted; the files the command writes are written before it
-        // prints.
+        // it wanted: every command writes its files before it prints, and
+        // prints with `writeln!(stdout)?` so that the error arrives here.
         let closed_pipe = e.chain().any(|c| {
             c.downcast_ref::<std::io::Error>()
                 .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)

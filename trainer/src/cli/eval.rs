@@ -1,6 +1,7 @@
 //! `glider eval`: a deterministic closed-loop flight of a policy file.
 use anyhow::Result;
 use clap::Args;
+use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::eval::{fly, read_policy, Precision};
 use trainer::simulate::write_csv;
@@ -40,12 +41,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
         write_csv(out, "t,x,y,theta,u,v,w,tau", &f.rows)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&f)?);
+        writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&f)?)?;
     } else {
-        println!(
+        writeln!(
+            std::io::stdout(),
             "{}: x_T = {:.4}, θ_T = {:.3}°, T = {:.3}, E = {:.4}",
-            f.outcome, f.x_t, f.theta_t_deg, f.t, f.e
-        );
+            f.outcome,
+            f.x_t,
+            f.theta_t_deg,
+            f.t,
+            f.e
+        )?;
     }
     Ok(())
 }

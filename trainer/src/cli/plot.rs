@@ -1,6 +1,7 @@
 //! `glider plot`.
 use anyhow::{bail, Result};
 use clap::Args;
+use std::io::Write as _;
 use std::path::PathBuf;
 
 /// Draw an SVG figure of a flight or of a training run.
@@ -37,6 +38,6 @@ pub fn run(a: PlotArgs) -> Result<()> {
         (None, Some(t)) => trainer::plot::learning_curve_svg(t, &a.out, &title(t), a.window)?,
         _ => bail!("give --trajectory FILE or --training FILE"),
     }
-    println!("wrote {}", a.out.display());
+    writeln!(std::io::stdout(), "wrote {}", a.out.display())?;
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! `glider simulate`.
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
+use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::simulate::{simulate, summary, write_csv, Schedule, SimSpec};
 
@@ -72,6 +73,10 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     };
     let rows: Vec<Vec<f64>> = r.rows.iter().map(|r| r.to_vec()).collect();
     write_csv(&a.out, "t,x,y,theta,u,v,w,tau", &rows)?;
-    println!("{}", summary(r.outcome, r.t, &r.end, r.energy));
+    writeln!(
+        std::io::stdout(),
+        "{}",
+        summary(r.outcome, r.t, &r.end, r.energy)
+    )?;
     Ok(())
 }

@@ -131,7 +131,6 @@ pub fn run(a: StudyArgs) -> Result<()> {
     };
     writeln!(
         rep,
-
         "figure reached by {}/{} runs; median time to it {} (landing tolerance alone: {}/{}, median {})",
         study.reached_figure,
         runs.len(),

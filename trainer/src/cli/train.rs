@@ -427,7 +427,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         eval_f32: &f32_flight,
     };
     write_json(&info.out.with_extension("json"), &report)?;
-    println!(
+    writeln!(
+        std::io::stdout(),
         "{}: {} x_T = {:.4}, θ_T = {:.2}°, T = {:.2}, E = {:.3} (episode {}, {:.0} s)",
         info.out.display(),
         f64_flight.outcome,
@@ -437,7 +438,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         f64_flight.e,
         selected,
         info.wall_s
-    );
+    )?;
     Ok(())
 }
 
