@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The issue-4 seed study: the default configuration, β = 0.1, ρ* = 200,
 # time- and energy-optimal, seeds 1 2 3, each run stopped after MINUTES of
-# wall-clock (default 30). Two runs at a time, one core each (the time and
-# energy runs of one seed side by side), so each run has one core of this
-# 2-core machine. Then `glider study` per objective:
+# wall-clock (MINUTES, default 30; the energy runs ENERGY_MINUTES, default
+# MINUTES). One run at a time: each has the whole 2-core machine (the
+# default config splits every gradient step over 2 threads). Then
+# `glider study` per objective:
 #   results/seed-study/OBJ.md     table: first evaluation within tolerance /
 #                                 at the figure (wall s, episode), best flight
 #   results/seed-study/OBJ.json   the same, with the learning curves
@@ -24,6 +25,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MINUTES=${1:-30}
+ENERGY_MINUTES=${ENERGY_MINUTES:-$MINUTES}
 cargo build --release -p trainer --bin glider
 OUT=results/seed-study
 mkdir -p runs/study "$OUT"
@@ -32,27 +34,25 @@ G=runs/study/glider
 [[ -x "$G" && -f runs/study/time-s1/config.toml ]] || cp target/release/glider "$G"
 
 one() {
-  local OBJ=$1 SEED=$2 RUN=runs/study/$1-s$2
+  local OBJ=$1 SEED=$2 RUN=runs/study/$1-s$2 M=$MINUTES
+  [[ $OBJ == energy ]] && M=$ENERGY_MINUTES
   if [[ -f "$RUN/checkpoint.bin" ]]; then
-    "$G" train --resume "$RUN" --keep-best --minutes "$MINUTES" --steps 1000000000
+    "$G" train --resume "$RUN" --keep-best --minutes "$M" --steps 1000000000
   else
     "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" --keep-best \
-      --minutes "$MINUTES" --steps 1000000000 \
+      --minutes "$M" --steps 1000000000 \
       --out "$RUN/$OBJ.policy" --run-dir "$RUN"
   fi
 }
 
 TIME_SEED=${TIME_SEED:-3}
 ENERGY_SEED=${ENERGY_SEED:-2}
-for SEED in 1 2 3; do
-  [[ -n "${PUBLISH_ONLY:-}" ]] && break
-  one time "$SEED" > "runs/study/time-s$SEED.log" 2>&1 &
-  P1=$!
-  one energy "$SEED" > "runs/study/energy-s$SEED.log" 2>&1 &
-  P2=$!
-  wait $P1
-  wait $P2
-  tail -n 1 "runs/study/time-s$SEED.log" "runs/study/energy-s$SEED.log"
+for OBJ in ${OBJECTIVES:-time energy}; do
+  for SEED in 1 2 3; do
+    [[ -n "${PUBLISH_ONLY:-}" ]] && break
+    one "$OBJ" "$SEED" > "runs/study/$OBJ-s$SEED.log" 2>&1
+    tail -n 1 "runs/study/$OBJ-s$SEED.log"
+  done
 done
 
 for OBJ in time energy; do

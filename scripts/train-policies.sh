@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Trains the committed policies with the default Racer configuration
-# (β = 0.1, ρ* = 200, seed $SEED), time- and energy-optimal side by side (one
-# core each), and writes for each objective OBJ:
+# (β = 0.1, ρ* = 200, seed $SEED), time- then energy-optimal, one run at a
+# time (each splits its gradient steps over the machine's 2 cores; runs that
+# share the cores slow each other down), and writes for each objective OBJ:
 #   policies/OBJ-b0.1-r200.policy       the exported actor (policy-runtime format)
 #   policies/OBJ-b0.1-r200.json         its deterministic evaluation from the origin
 #   policies/OBJ-b0.1-r200.csv          the per-episode training log
@@ -25,18 +26,15 @@ train() {
   local OBJ=$1; shift
   local NAME=$OBJ-b0.1-r200 RUN=runs/$OBJ-b0.1-r200-s$SEED
   if [[ -f "$RUN/checkpoint.bin" ]]; then
-    nice -n 10 "$G" train --resume "$RUN" --keep-best "$@"
+    "$G" train --resume "$RUN" --keep-best "$@"
   else
-    nice -n 10 "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" \
+    "$G" train --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" \
       --keep-best --out "policies/$NAME.policy" --run-dir "$RUN" "$@"
   fi
   scripts/publish-policy.sh "$G" "$RUN" "$NAME" "$SEED"
 }
 
-train time "$@" > "runs/time-s$SEED.log" 2>&1 &
-P1=$!
-train energy "$@" > "runs/energy-s$SEED.log" 2>&1 &
-P2=$!
-wait $P1
-wait $P2
-tail -n 1 "runs/time-s$SEED.log" "runs/energy-s$SEED.log"
+for OBJ in time energy; do
+  train "$OBJ" "$@" > "runs/$OBJ-s$SEED.log" 2>&1
+  tail -n 1 "runs/$OBJ-s$SEED.log"
+done

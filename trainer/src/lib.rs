@@ -9,6 +9,7 @@
 pub mod eval;
 pub mod nn;
 pub mod plot;
+pub mod pool;
 pub mod racer;
 pub mod simulate;
 pub mod study;

@@ -36,9 +36,9 @@
 //!    (a batch of B sampled steps) per environment step.
 //!
 //! The batch of one gradient step can be split over [`Config::threads`]
-//! threads; each computes its part of the gradient, and the parts are summed
-//! in thread order, so a seed and a thread count give the same bits on every
-//! run.
+//! threads (kept for the whole run in a [`crate::pool::SpinPool`]); each
+//! computes its part of the gradient, and the parts are summed in thread
+//! order, so a seed and a thread count give the same bits on every run.
 
 use crate::nn::{Adam, AdamSettings, Mlp, Tape};
 use glider_core::{
@@ -112,6 +112,10 @@ pub struct Config {
     /// |x_T − 100| of the stochastic landings per 1000 episodes: 1e-4 74.4,
     /// 47.5, 42.9, 34.3, 28.2; 3e-4 56.2, 26.1, 2.3, 0.70, 0.40; 1e-3 48.1,
     /// 23.8, 9.1. (With 3 × 128, 3e-4 had learned more slowly than 1e-4.)
+    /// Raising it to 1e-3 late in a run does not speed up the fall of T
+    /// either (seed 3's γ = 0.99, 2^19 run continued from episode 8,976:
+    /// median T per 500 episodes 124.7, 124.1, 123.9 against 124.3, 123.5,
+    /// 123.0 at 3e-4).
     pub learning_rate: f32,
     /// Annealing rate a: lr/(1 + a·t) and c_max = 1 + C/(1 + a·t), t the
     /// gradient step (2e-7).
@@ -125,8 +129,26 @@ pub struct Config {
     pub adam_eps: f32,
     /// L2 coefficient added to the gradient (1e-6).
     pub l2: f32,
-    /// Replay memory size in transitions (2^19); oldest episodes go first.
-    pub memory_size: usize,
+    /// Replay memory size in transitions; oldest episodes go first. `None`
+    /// (default): [`Config::default_memory_size`] of the objective, 2^17
+    /// for the time-optimal task and the reference code's 2^19 for the
+    /// energy-optimal one. Measured on the time task by continuing seed 3's
+    /// 30-minute run (γ = 0.99, 2^19, at episode 8,976, T 124.3) with only
+    /// the memory size changed, median T of the deterministic evaluations
+    /// near x_G per 500 episodes from episode 9,000: 2^19 124.3, 123.9,
+    /// 123.5, 123.0; 2^18 123.8, 123.1, 122.3, 122.0; 2^17 123.5, 122.4,
+    /// 121.9. A memory that turns over sooner holds samples nearer the
+    /// current policy, and T falls about twice as fast once the landings
+    /// are reliable. Early learning from scratch was not hurt (mean
+    /// |x_T − 100| of the stochastic landings per 1000 episodes, seeds 2,
+    /// 3: 2^17 14.7, 0.27 and 29.8, 1.41; 2^19 14.9, 0.21 and 32.1, 1.89).
+    /// The seed study with 2^17 and 2 threads (one run at a time, 30
+    /// minutes): T = 118.4, 118.2, 117.3 for seeds 1, 2, 3, T ≤ 121 first
+    /// at 974 s, 1,085 s, 944 s; with 2^19 and one core per run it had been
+    /// 124.8, 126.0, 124.3.
+    /// The energy task keeps 2^19: its figure is met with it, and a
+    /// smaller memory was not measured there.
+    pub memory_size: Option<usize>,
     /// Transitions gathered with the initial policy before the first
     /// gradient step; the observation standardisation is taken from them.
     /// Not given in FACTS.md; 2^13 here (about 40 episodes).
@@ -139,13 +161,16 @@ pub struct Config {
     /// Discount γ. `None` (default): [`Config::default_gamma`] of the
     /// objective, 0.99 for the time-optimal task and 1 for the
     /// energy-optimal one (the reference code's γ is 1 for both).
-    /// Measured on the time task, seed 3, 30 minutes on one core each (first
-    /// evaluation within the landing tolerance; T of the exported policy):
+    /// Measured on the time task, seed 3, 30 minutes on one core each, two
+    /// runs side by side, memory 2^19 (first evaluation within the landing
+    /// tolerance; T of the exported policy):
     /// γ = 1: 800 s, T 128.8 (seeds 1, 2: 130.0, 129.3); 0.998: lands short
     /// (x_T ≈ 82, T ≈ 104 at episode 4,000, as SAC and PPO do); 0.995:
     /// 286 s, T 129.0; **0.99: 1,185 s, T 124.3** (seed 1: 35 s, T 124.8; seed 2: 71 s, T 126.0),
     /// still falling by ≈ 0.5 per 500 episodes at the end; 0.98: 162 s,
-    /// T 124.9. With γ < 1 the stochastic training landings perch far
+    /// T 124.9; 0.985 from episode 8,976 of the 0.99 run on changed
+    /// nothing (median T per 500 episodes 124.4, 123.9 against 124.3,
+    /// 123.9). With γ < 1 the stochastic training landings perch far
     /// better too (mean |θ_T − 45°| of the last 100: 2–3° against 60°,
     /// 62° and 4° for γ = 1 at episode 8,000). Two effects: the Retrace
     /// targets sum ≈ 100 instead of ≈ 250 noisy steps, and the progress
@@ -172,11 +197,16 @@ pub struct Config {
     pub refer_d: f64,
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,
-    /// Threads that split each batch (deterministic for a given count).
-    /// 1 by default, so that the time and energy runs train side by side on
-    /// the 2-core machine. benches/racer.rs: 2 threads take a gradient step
-    /// in 1.07 ms instead of 1.63 ms on an idle machine, but 4.26 ms instead
-    /// of 1.83 ms while the other core is busy.
+    /// Threads that split each batch (deterministic for a given count: the
+    /// split, and so the result, depends on the count only). Default 2, the
+    /// cores of the 2-core reference machine: a run has the machine to
+    /// itself (run several one after another, not side by side; the
+    /// workers spin between gradient steps). Time task, seed 3, first
+    /// minute on an idle machine: 1 thread 1,560 gradient steps/s, 2
+    /// threads 2,176/s (1.40×; spawning the threads at every step instead
+    /// of keeping them gave 1,907/s), and 1,267/s per run when two 1-thread
+    /// runs share the machine. 1 reproduces the runs made before this
+    /// default changed.
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
@@ -223,7 +253,7 @@ impl Default for Config {
             adam_beta2: 0.999,
             adam_eps: 1e-7,
             l2: 1e-6,
-            memory_size: 1 << 19,
+            memory_size: None,
             warmup_steps: 1 << 13,
             updates_per_step: 1.0,
             gamma: None,
@@ -231,7 +261,7 @@ impl Default for Config {
             refer_c: 1.0,
             refer_d: 0.05,
             refer_eta: 1e-4,
-            threads: 1,
+            threads: 2,
             checkpoint_every: 200,
             sigma_anneal_start: None,
             sigma_anneal_from: 0.6,
@@ -247,8 +277,8 @@ pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 /// Checkpoint layout version, after [`CHECKPOINT_MAGIC`] as a little-endian
 /// u16; the postcard body follows. Changes whenever the serialised state
 /// changes (2: `Config::retrace_lambda`; 3: the σ annealing fields and
-/// the optional `Config::gamma`).
-pub const CHECKPOINT_VERSION: u16 = 3;
+/// the optional `Config::gamma`; 4: the optional `Config::memory_size`).
+pub const CHECKPOINT_VERSION: u16 = 4;
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -264,6 +294,9 @@ pub enum RacerError {
         /// What went non-finite.
         what: &'static str,
     },
+    /// The worker threads could not be started.
+    #[error("cannot start the worker threads: {0}")]
+    Threads(String),
     /// The simulation refused a start or a step.
     #[error("episode: {0}")]
     Episode(EpisodeError),
@@ -306,6 +339,22 @@ impl Config {
             ObjectiveName::Time => 0.99,
             ObjectiveName::Energy => 1.0,
         }
+    }
+
+    /// The replay memory size of an objective when [`Config::memory_size`]
+    /// is not set: 2^17 transitions for the time-optimal task, 2^19 for the
+    /// energy-optimal one.
+    pub fn default_memory_size(objective: ObjectiveName) -> usize {
+        match objective {
+            ObjectiveName::Time => 1 << 17,
+            ObjectiveName::Energy => 1 << 19,
+        }
+    }
+
+    /// The replay memory size this run uses.
+    pub fn memory_size(&self) -> usize {
+        self.memory_size
+            .unwrap_or_else(|| Self::default_memory_size(self.objective))
     }
 
     /// The discount γ this run uses.
@@ -377,16 +426,17 @@ impl Config {
         if self.batch_size == 0 {
             return bad("batch_size must be at least 1".into());
         }
-        if self.batch_size > self.memory_size {
+        let memory = self.memory_size();
+        if self.batch_size > memory {
             return bad(format!(
-                "batch_size ({}) is larger than memory_size ({})",
-                self.batch_size, self.memory_size
+                "batch_size ({}) is larger than memory_size ({memory})",
+                self.batch_size
             ));
         }
-        if self.warmup_steps < self.batch_size || self.warmup_steps > self.memory_size {
+        if self.warmup_steps < self.batch_size || self.warmup_steps > memory {
             return bad(format!(
-                "warmup_steps ({}) must lie between batch_size ({}) and memory_size ({})",
-                self.warmup_steps, self.batch_size, self.memory_size
+                "warmup_steps ({}) must lie between batch_size ({}) and memory_size ({memory})",
+                self.warmup_steps, self.batch_size
             ));
         }
         if self.threads == 0 || self.threads > 64 || self.threads > self.batch_size {
@@ -850,6 +900,10 @@ pub struct Racer {
     workers: Vec<Worker>,
     #[serde(skip)]
     batch_idx: Vec<(usize, usize)>,
+    /// Worker threads for `threads > 1`, kept for the whole run (spawning
+    /// threads at every gradient step cost much of what the split saved).
+    #[serde(skip)]
+    pool: Option<std::sync::Arc<crate::pool::SpinPool>>,
 }
 
 impl Racer {
@@ -878,6 +932,7 @@ impl Racer {
             dropped: 0,
             workers: Vec::new(),
             batch_idx: Vec::new(),
+            pool: None,
             net,
             cfg,
         })
@@ -1028,7 +1083,8 @@ impl Racer {
         let mem = &mut self.memory;
         mem.total += st.len();
         mem.episodes.push_back(st);
-        while mem.total > self.cfg.memory_size && mem.episodes.len() > 1 {
+        let memory_size = self.cfg.memory_size();
+        while mem.total > memory_size && mem.episodes.len() > 1 {
             if let Some(old) = mem.episodes.pop_front() {
                 mem.total -= old.len();
             }
@@ -1116,26 +1172,29 @@ impl Racer {
             net.backward(&mut w.tape, &d_out, &mut w.grad);
             w.d_out = d_out;
         };
-        let (first, rest) = self.workers.split_at_mut(1);
-        std::thread::scope(|sc| {
-            let handles: Vec<_> = rest
-                .iter_mut()
-                .enumerate()
-                .map(|(k, w)| {
-                    let lo = ((k + 1) * chunk).min(b);
-                    let hi = ((k + 2) * chunk).min(b);
-                    let part = &idx[lo..hi];
-                    sc.spawn(move || work(w, part))
-                })
-                .collect();
-            work(&mut first[0], &idx[..chunk.min(b)]);
-            for h in handles {
-                // A panic in a worker is a bug; pass it on.
-                if let Err(p) = h.join() {
-                    std::panic::resume_unwind(p);
+        if n_threads == 1 {
+            work(&mut self.workers[0], &idx[..]);
+        } else {
+            let pool = match &self.pool {
+                Some(p) if p.threads() == n_threads => p.clone(),
+                _ => {
+                    let p = crate::pool::SpinPool::new(n_threads)
+                        .map_err(|e| RacerError::Threads(e.to_string()))?;
+                    let p = std::sync::Arc::new(p);
+                    self.pool = Some(p.clone());
+                    p
                 }
-            }
-        });
+            };
+            let slots: Vec<std::sync::Mutex<&mut Worker>> =
+                self.workers.iter_mut().map(std::sync::Mutex::new).collect();
+            // A panic in a worker is a bug; `run` passes it on.
+            pool.run(&|k| {
+                let lo = (k * chunk).min(b);
+                let hi = ((k + 1) * chunk).min(b);
+                let mut w = slots[k].lock().unwrap_or_else(|e| e.into_inner());
+                work(&mut w, &idx[lo..hi]);
+            });
+        }
         // Sum the parts in thread order (deterministic).
         let (head, tail) = self.workers.split_at_mut(1);
         let grad = &mut head[0].grad;
@@ -1480,19 +1539,35 @@ mod tests {
     }
 
     #[test]
-    fn gamma_defaults_follow_the_objective() {
+    fn gamma_and_memory_defaults_follow_the_objective() {
         let time = Config::default();
         assert_eq!(time.gamma(), 0.99);
+        assert_eq!(time.memory_size(), 1 << 17);
         let energy = Config {
             objective: ObjectiveName::Energy,
             ..Config::default()
         };
         assert_eq!(energy.gamma(), 1.0);
+        assert_eq!(energy.memory_size(), 1 << 19);
         let set = Config {
             gamma: Some(0.9),
-            ..energy
+            memory_size: Some(1 << 16),
+            ..energy.clone()
         };
         assert_eq!(set.gamma(), 0.9);
+        assert_eq!(set.memory_size(), 1 << 16);
+        // The objective's memory bounds the batch: 2^18 samples fit the
+        // energy task's memory, not the time task's.
+        let big = |objective| Config {
+            objective,
+            batch_size: 1 << 18,
+            warmup_steps: 1 << 18,
+            threads: 1,
+            ..Config::default()
+        };
+        assert!(big(ObjectiveName::Energy).validate().is_ok());
+        let e = big(ObjectiveName::Time).validate().unwrap_err().to_string();
+        assert!(e.contains("memory_size (131072)"), "{e}");
     }
 
     #[test]

@@ -78,6 +78,11 @@ fn resume_of_a_killed_run_equals_the_uninterrupted_run() {
         &whole_dir,
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The run's config records the settings the objective chose.
+    let recorded = std::fs::read_to_string(d.join("whole/config.toml")).unwrap();
+    for line in ["gamma = 0.99", "memory_size = 4096", "threads = 2"] {
+        assert!(recorded.lines().any(|l| l == line), "{line} in {recorded}");
+    }
 
     // A run stopped early, with an episode written after its last checkpoint
     // (as a kill would leave it), then resumed.

@@ -9,7 +9,7 @@ fn tiny(seed: u64) -> Config {
         hidden: vec![16, 16],
         batch_size: 32,
         warmup_steps: 1024,
-        memory_size: 1 << 15,
+        memory_size: Some(1 << 15),
         substeps: 10,
         learning_rate: 1e-3,
         // The reference γ: with it this tiny network moves its landings

@@ -12,10 +12,11 @@ use std::time::Instant;
 use trainer::eval::{actor_spec, encode_spec, fly, Flight, Precision};
 use trainer::racer::{Config, EpisodeSummary, ObjectiveName, Racer, RacerError};
 
-/// Default training budget in environment steps: about what one core of
-/// the 2-core development machine trains in 30 minutes with the default
-/// config (2.36 M in the seed study, two runs side by side).
-pub const DEFAULT_STEPS: u64 = 2_500_000;
+/// Default training budget in environment steps: about what the 2-core
+/// development machine trains in 30 minutes with the default config
+/// (3.69 M for the time task in the seed study, 2 threads, one run at a
+/// time).
+pub const DEFAULT_STEPS: u64 = 3_600_000;
 
 /// Train a policy with Racer / ReF-ER (paper section 3.1).
 #[derive(Debug, Args)]
@@ -32,7 +33,8 @@ pub struct TrainArgs {
     /// Seed [config default: 1].
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Threads that split each gradient batch [config default: 1].
+    /// Threads that split each gradient batch [config default: 2; the result
+    /// depends on the count]. Run one training at a time on a 2-core machine.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Policy file to write [default: policies/OBJECTIVE-bBETA-rRHO.policy].
@@ -41,7 +43,7 @@ pub struct TrainArgs {
     /// A TOML file with any fields of the training config.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Environment steps to train for, in total across resumes [default: 2,500,000].
+    /// Environment steps to train for, in total across resumes [default: 3,600,000].
     #[arg(long)]
     pub steps: Option<u64>,
     /// Run directory [default: runs/<policy name>-s<seed>].
@@ -237,8 +239,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if let Some(t) = a.threads {
             cfg.threads = t;
         }
-        // Record the discount the run uses (the objective's default unless set).
+        // Record the discount and memory size the run uses (the objective's
+        // defaults unless set).
         cfg.gamma = Some(cfg.gamma());
+        cfg.memory_size = Some(cfg.memory_size());
         cfg.validate()?;
         if a.eval_every == 0 {
             bail!("--eval-every must be at least 1");
