@@ -17,6 +17,10 @@ fn tiny(seed: u64) -> Config {
         // 0.99 it moves them by only ≈ 9 in that budget; the full-size
         // default is measured in the seed study).
         gamma: Some(1.0),
+        // One thread: the split changes the bits, and this seed's
+        // 300-episode budget was measured with one (with 2 it moves the
+        // landings by only ≈ 12 in that budget).
+        threads: 1,
         ..Config::default()
     }
 }
