@@ -2,7 +2,7 @@
 //! contact checked after every substep and located inside the substep.
 //!
 //! # Step-size study
-//! Largest error against `../shared/golden/` (adaptive Dormand–Prince 8(5,3)
+//! Largest error against `glider-core/tests/data/golden/` (adaptive Dormand–Prince 8(5,3)
 //! at rtol 1e-11), f64, measured by
 //! `cargo test -p glider-core --release --test golden -- --nocapture step_size_study`:
 //!

@@ -1,5 +1,6 @@
-//! The model and integrator against `../shared/golden/` (independent
-//! Dormand–Prince 8(5,3) solutions at rtol 1e-11).
+//! The model and integrator against `tests/data/golden/` (independent
+//! Dormand–Prince 8(5,3) solutions at rtol 1e-11; how they were made: its
+//! README).
 
 use glider_core::{Episode, Objective, Outcome, Params, Real, State, TaskConfig};
 use std::path::PathBuf;
@@ -10,16 +11,7 @@ struct Golden {
 }
 
 fn golden_dir() -> PathBuf {
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    for up in [
-        here.join("../../shared/golden"),
-        here.join("../shared/golden"),
-    ] {
-        if up.is_dir() {
-            return up;
-        }
-    }
-    panic!("shared/golden not found beside the repository");
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/golden")
 }
 
 fn load(name: &str, landed: bool) -> Golden {

@@ -2,8 +2,9 @@
 //!
 //! Paper section 3.1 (Novati, Mahadevan & Koumoutsakos 2019) and Novati &
 //! Koumoutsakos, *Remember and Forget for Experience Replay* (ICML 2019), as
-//! the reference code (smarties) runs it for the glider; `shared/FACTS.md`
-//! lists its settings, which are the defaults of [`Config`].
+//! the reference code (smarties) runs it for the glider; `docs/reference-settings.md`
+//! lists its settings; [`Config`]'s defaults start from them, and its field
+//! docs say where (and why) they differ.
 //!
 //! # The pieces, in the order one training step uses them
 //! 1. **Acting.** One network maps the standardised observation s to

@@ -14,15 +14,9 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn golden(name: &str) -> PathBuf {
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    [
-        here.join("../../shared/golden"),
-        here.join("../shared/golden"),
-    ]
-    .into_iter()
-    .find(|p| p.is_dir())
-    .expect("shared/golden")
-    .join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../glider-core/tests/data/golden")
+        .join(name)
 }
 
 #[test]

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The whole test suite on a fresh Debian/Ubuntu machine that has only rustup:
+# installs what the tests need, then runs `cargo test --workspace --release`.
+#
+# It installs (only what is missing):
+#   - the Rust target thumbv7em-none-eabihf (rustup; the firmware tests build for it)
+#   - Debian packages qemu-system-arm (the firmware runs under emulation) and
+#     binutils-arm-none-eabi (arm-none-eabi-size), with apt-get: this needs
+#     root, or sudo.
+# Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+rustup target add thumbv7em-none-eabihf
+
+missing=()
+command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
+command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    apt=(apt-get)
+  elif command -v sudo >/dev/null; then
+    apt=(sudo apt-get)
+  else
+    echo "error: the tests need the Debian packages ${missing[*]}; run this script as root (apt-get) or install them" >&2
+    exit 1
+  fi
+  echo "installing ${missing[*]} with apt-get" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  "${apt[@]}" update -qq
+  "${apt[@]}" install -y -qq "${missing[@]}" >/dev/null
+fi
+
+cargo test --workspace --release "$@"
