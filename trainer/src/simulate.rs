@@ -149,11 +149,24 @@ pub fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Row {
     ]
 }
 
-/// Flies `spec` at precision `R`.
+/// Flies `spec` at precision `R` from rest at (`spec.x0`, 0) with angle `spec.theta0`.
 ///
 /// # Errors
 /// Invalid parameters or start state.
 pub fn simulate<R: Real>(spec: &SimSpec) -> Result<SimResult, SimulateError> {
+    let start = State::at_rest(spec.x0, 0.0, spec.theta0);
+    simulate_from::<R>(spec, &start)
+}
+
+/// Flies `spec` at precision `R` from the state `start` (any state above the
+/// ground; `spec.x0` and `spec.theta0` are ignored). The clock starts at 0.
+///
+/// # Errors
+/// Invalid parameters or start state.
+pub fn simulate_from<R: Real>(
+    spec: &SimSpec,
+    start: &State<f64>,
+) -> Result<SimResult, SimulateError> {
     if let Some(&bad) = spec.schedule.0.iter().find(|t| !t.is_finite()) {
         return Err(SimulateError::NonFiniteTorque(bad));
     }
@@ -165,7 +178,7 @@ pub fn simulate<R: Real>(spec: &SimSpec) -> Result<SimResult, SimulateError> {
         task.t_max = R::from_f64(1e6);
     }
     task.validate()?;
-    let start = State::at_rest(R::from_f64(spec.x0), R::ZERO, R::from_f64(spec.theta0));
+    let start: State<R> = start.cast();
     let mut ep = Episode::new(params, task, start).map_err(SimulateError::Episode)?;
     let mut rows = Vec::new();
     let mut k = 0usize;

@@ -1,10 +1,11 @@
 //! `glider eval`: a deterministic closed-loop flight of a policy file.
 use anyhow::Result;
 use clap::Args;
+use policy_runtime::PolicyView;
 use std::io::Write as _;
 use std::path::PathBuf;
-use trainer::eval::{fly, read_policy, Precision};
-use trainer::simulate::write_csv;
+use trainer::eval::{fly, read_policy, EvalError, Precision};
+use trainer::flight_meta::{write_trajectory, FlightMeta, COLUMNS};
 
 /// Fly a policy file deterministically (its mean action, through
 /// policy-runtime) from rest and print outcome, x_T, θ_T, T, E.
@@ -22,7 +23,8 @@ pub struct EvalArgs {
     /// Precision of the simulated body (the policy is always f32).
     #[arg(long, value_enum, default_value_t = Precision::F64)]
     pub precision: Precision,
-    /// Write the trajectory (t,x,y,theta,u,v,w,tau) to this CSV.
+    /// Write the trajectory (t,x,y,theta,u,v,w,tau) to this CSV, and its
+    /// sidecar `.meta.json` (β, ρ*, Δt, substeps, precision, policy).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print the result as JSON.
@@ -38,7 +40,20 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let bytes = read_policy(&a.policy)?;
     let f = fly(bytes.as_bytes(), a.x0, a.theta0, a.precision)?;
     if let Some(out) = &a.out {
-        write_csv(out, "t,x,y,theta,u,v,w,tau", &f.rows)?;
+        let md = *PolicyView::from_bytes(bytes.as_bytes())
+            .map_err(EvalError::Decode)?
+            .metadata();
+        let meta = FlightMeta {
+            columns: COLUMNS.into(),
+            beta: md.beta,
+            rho: md.rho,
+            dt: md.dt,
+            substeps: md.substeps,
+            precision: format!("{:?}", a.precision).to_lowercase(),
+            writer: "glider eval".into(),
+            policy: Some(a.policy.display().to_string()),
+        };
+        write_trajectory(out, &f.rows, &meta)?;
     }
     if a.json {
         writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&f)?)?;

@@ -1,9 +1,11 @@
 //! `glider simulate`.
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
+use glider_core::{Objective, State, TaskConfig};
 use std::io::Write as _;
 use std::path::PathBuf;
-use trainer::simulate::{simulate, summary, write_csv, Schedule, SimSpec};
+use trainer::flight_meta::{write_trajectory, FlightMeta, COLUMNS};
+use trainer::simulate::{simulate_from, summary, Schedule, SimSpec};
 
 /// Floating-point precision of a simulation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -29,6 +31,11 @@ pub struct SimulateArgs {
     /// Start angle θ0 (radians).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub theta0: f64,
+    /// Start from this state instead of rest: `X,Y,THETA,U,V,W` (e.g. a row
+    /// of a trajectory CSV without its t and tau; the clock starts at 0).
+    #[arg(long, conflicts_with_all = ["x0", "theta0"], value_delimiter = ',',
+          allow_negative_numbers = true, value_name = "X,Y,THETA,U,V,W")]
+    pub start: Option<Vec<f64>>,
     /// One torque held for the whole flight.
     #[arg(long, conflicts_with = "torques", allow_negative_numbers = true)]
     pub torque: Option<f64>,
@@ -45,7 +52,8 @@ pub struct SimulateArgs {
     /// (t > 5000) rules: fly until the ground is reached.
     #[arg(long)]
     pub unbounded: bool,
-    /// Output CSV: t,x,y,theta,u,v,w,tau.
+    /// Output CSV: t,x,y,theta,u,v,w,tau (and its sidecar `.meta.json`
+    /// with β, ρ*, Δt, substeps, precision).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -67,12 +75,34 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         substeps: a.substeps,
         unbounded: a.unbounded,
     };
+    let start = match a.start.as_deref() {
+        None => State::at_rest(a.x0, 0.0, a.theta0),
+        Some(&[x, y, theta, u, v, w]) => State {
+            x,
+            y,
+            theta,
+            u,
+            v,
+            w,
+        },
+        Some(_) => bail!("--start takes six numbers X,Y,THETA,U,V,W"),
+    };
     let r = match a.precision {
-        Precision::F32 => simulate::<f32>(&spec)?,
-        Precision::F64 => simulate::<f64>(&spec)?,
+        Precision::F32 => simulate_from::<f32>(&spec, &start)?,
+        Precision::F64 => simulate_from::<f64>(&spec, &start)?,
     };
     let rows: Vec<Vec<f64>> = r.rows.iter().map(|r| r.to_vec()).collect();
-    write_csv(&a.out, "t,x,y,theta,u,v,w,tau", &rows)?;
+    let meta = FlightMeta {
+        columns: COLUMNS.into(),
+        beta: a.beta,
+        rho: a.rho,
+        dt: TaskConfig::<f64>::new(Objective::Time).dt,
+        substeps: a.substeps,
+        precision: format!("{:?}", a.precision).to_lowercase(),
+        writer: "glider simulate".into(),
+        policy: None,
+    };
+    write_trajectory(&a.out, &rows, &meta)?;
     writeln!(
         std::io::stdout(),
         "{}",
