@@ -443,3 +443,28 @@ fn bad_input_one_error_line_exit_2_nothing_left_behind() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
 }
+
+#[test]
+fn study_learning_curves_as_png_too() {
+    let d = dir("curves");
+    let series = vec![
+        (
+            "seed 1".to_string(),
+            vec![(0.0, 30.0), (1000.0, 3.0), (2000.0, 0.2)],
+        ),
+        (
+            "seed 2".to_string(),
+            vec![(0.0, 20.0), (1000.0, 1.0), (2000.0, 0.05)],
+        ),
+    ];
+    let (svg, png) = (d.join("c.svg"), d.join("c.png"));
+    trainer::plot::learning_curves_svg(&series, &svg, "curves", Some(0.1)).unwrap();
+    trainer::plot::learning_curves_svg(&series, &png, "curves", Some(0.1)).unwrap();
+    let (w, h, _) = png_pixels(&png);
+    assert_eq!(svg_size(&std::fs::read_to_string(&svg).unwrap()), (w, h));
+    assert!(matches!(
+        trainer::plot::learning_curves_svg(&series, &d.join("c.pdf"), "curves", None),
+        Err(trainer::plot::PlotError::Extension(_))
+    ));
+    assert!(!d.join("c.pdf").exists());
+}

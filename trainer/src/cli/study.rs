@@ -30,7 +30,7 @@ pub struct StudyArgs {
     /// Write the summary as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Draw the learning curves into this SVG.
+    /// Draw the learning curves into this SVG or PNG (by the extension).
     #[arg(long)]
     pub svg: Option<PathBuf>,
     /// Title of the figure.
@@ -57,6 +57,10 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 /// # Errors
 /// Unreadable run directories, bad thresholds, output errors.
 pub fn run(a: StudyArgs) -> Result<()> {
+    if let Some(p) = &a.svg {
+        // Refuse a figure that cannot be written before writing anything.
+        trainer::plot::render::Format::of(p)?;
+    }
     for (name, v) in [("--dx", a.dx), ("--dtheta", a.dtheta)] {
         if !(v.is_finite() && v > 0.0) {
             bail!("{name} must be finite and positive, got {v}");

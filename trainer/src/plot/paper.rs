@@ -232,7 +232,10 @@ impl<'a> PaperFigure<'a> {
             (vec![], vec![])
         };
         let xr = range(xs.chain(tx), 0.03);
-        let yr = range(ys.chain(ty), 0.05);
+        // The ground under the frame, recess included.
+        let ground = (0..=200)
+            .map(|k| glider_core::ground(xr.start + (xr.end - xr.start) * k as f64 / 200.0));
+        let yr = range(ys.chain(ty).chain(ground), 0.05);
         let plot_w = (XY_W - 2 * MARGIN - Y_LABELS) as f64;
         let plot_h = (plot_w * (yr.end - yr.start) / (xr.end - xr.start))
             .clamp(MIN_PLOT_H as f64, MAX_PLOT_H as f64)
