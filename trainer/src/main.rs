@@ -15,7 +15,7 @@ struct Cli {
 enum Command {
     /// Fly a torque schedule open-loop and write the trajectory CSV.
     Simulate(cli::simulate::SimulateArgs),
-    /// Draw an SVG figure of a flight or of a training run's landings.
+    /// Draw a figure (SVG or PNG) of a flight or of a training run's landings.
     Plot(cli::plot::PlotArgs),
     /// Train a policy with Racer / ReF-ER and export it.
     Train(cli::train::TrainArgs),

@@ -288,7 +288,7 @@ fn passive_branches_equal_glider_simulate_with_zero_torque() {
 fn png_and_svg_of_the_same_command_have_the_same_size() {
     let d = dir("png");
     let csv = d.join("flight.csv");
-    let rows = constructed(&csv);
+    constructed(&csv);
     let ep = d.join("episodes.csv");
     let mut s = String::from("episode,env_steps,x_T,theta_T,T,E,return,outcome\n");
     for e in 0..200 {
@@ -348,7 +348,6 @@ fn png_and_svg_of_the_same_command_have_the_same_size() {
                 .filter(|&i| px[3 * i] < 100 && px[3 * i + 1] < 100 && px[3 * i + 2] < 100)
                 .count();
             assert!(dark > 50, "title pixels {dark}");
-            assert_eq!(rows.len(), 9);
         }
     }
     // The learning curve too.

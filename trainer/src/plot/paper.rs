@@ -232,8 +232,16 @@ impl<'a> PaperFigure<'a> {
             (vec![], vec![])
         };
         let xr = range(xs.chain(tx), 0.03);
-        // The ground under the frame, recess included.
-        let ground = (0..=200)
+        // A flight (or branch) that reaches the ground shows the ground
+        // under the whole frame, recess included.
+        let last = &f.rows[n - 1];
+        let landed = (last[2] - glider_core::ground(last[1])).abs() < 1e-6;
+        let samples: usize = if landed || !branches.is_empty() {
+            201
+        } else {
+            0
+        };
+        let ground = (0..samples)
             .map(|k| glider_core::ground(xr.start + (xr.end - xr.start) * k as f64 / 200.0));
         let yr = range(ys.chain(ty).chain(ground), 0.05);
         let plot_w = (XY_W - 2 * MARGIN - Y_LABELS) as f64;
