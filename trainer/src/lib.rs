@@ -11,5 +11,6 @@ pub mod nn;
 pub mod plot;
 pub mod pool;
 pub mod racer;
+pub mod robustness;
 pub mod simulate;
 pub mod study;

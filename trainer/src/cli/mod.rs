@@ -1,6 +1,7 @@
 //! Subcommands of the `glider` binary, one module each.
 pub mod eval;
 pub mod plot;
+pub mod robustness;
 pub mod simulate;
 pub mod study;
 pub mod train;

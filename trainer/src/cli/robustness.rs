@@ -1,0 +1,259 @@
+//! `glider robustness`: many flights of a policy from unseen starts and on
+//! perturbed models (paper Fig. 4), summarised and drawn.
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use trainer::eval::{read_policy, Precision};
+use trainer::robustness::{
+    figures, paper_starts, report, run, Condition, StartSet, Study, StudyResult,
+};
+
+/// Fly a policy many times from unseen starts and with the model's
+/// parameters Ψ perturbed by log-normal noise; write flights.csv,
+/// summary.{json,md} and figures to --out.
+#[derive(Debug, Args)]
+pub struct RobustnessArgs {
+    /// The policy file.
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// σ values of the proportional log-normal noise on Ψ = {A, B, μ, ν,
+    /// C_T, C_R} (mean 1), one condition each; 0 is the nominal model.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "0,0.1,0.2,0.4",
+        allow_negative_numbers = true
+    )]
+    pub sigma: Vec<f64>,
+    /// Flights per condition.
+    #[arg(long, default_value_t = 10_000)]
+    pub flights: u64,
+    /// Starts: `origin` (rest at the origin), `paper` (rest at x0 = −40 …
+    /// 40 in steps of 5), `train` (the training start distribution, drawn
+    /// with --seed), or a CSV file with columns x,y,theta,u,v,w.
+    #[arg(long, default_value = "origin")]
+    pub starts: String,
+    /// Seed of every random draw (noise, starts); keep it apart from the
+    /// training seeds.
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
+    /// Worker threads (default: all cores). The flights do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Precision of the simulated body (the policy is always f32).
+    #[arg(long, value_enum, default_value_t = Precision::F64)]
+    pub precision: Precision,
+    /// Sensor noise: Gaussian noise on each observation feature, as a
+    /// fraction of its standardisation scale; one condition per value (σ = 0).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub obs_noise: Vec<f64>,
+    /// Actuator delay in control intervals; one condition per value (σ = 0).
+    #[arg(long, value_delimiter = ',')]
+    pub delay: Vec<u32>,
+    /// Torque quantisation in bits (2^b levels over [−1, 1]); one condition
+    /// per value (σ = 0).
+    #[arg(long, value_delimiter = ',')]
+    pub quantize: Vec<u32>,
+    /// Output directory (created; must not exist or be empty).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn conditions(a: &RobustnessArgs) -> Vec<Condition> {
+    let mut c: Vec<Condition> = a.sigma.iter().map(|&s| Condition::model_noise(s)).collect();
+    let base = Condition::model_noise(0.0);
+    for &f in &a.obs_noise {
+        c.push(Condition {
+            name: format!("obs-noise={f}"),
+            obs_noise: f,
+            ..base.clone()
+        });
+    }
+    for &d in &a.delay {
+        c.push(Condition {
+            name: format!("delay={d}"),
+            delay: d,
+            ..base.clone()
+        });
+    }
+    for &b in &a.quantize {
+        c.push(Condition {
+            name: format!("quantize={b}"),
+            quantize_bits: b,
+            ..base.clone()
+        });
+    }
+    c
+}
+
+fn starts(spec: &str) -> Result<StartSet> {
+    Ok(match spec {
+        "origin" => StartSet::Fixed(vec![glider_core::origin_start()]),
+        "paper" => StartSet::Fixed(paper_starts()),
+        "train" => StartSet::Train,
+        file => StartSet::from_csv(Path::new(file))?,
+    })
+}
+
+fn check_out(out: &Path) -> Result<()> {
+    if out.exists() {
+        let empty = out.is_dir()
+            && std::fs::read_dir(out)
+                .with_context(|| format!("cannot read {}", out.display()))?
+                .next()
+                .is_none();
+        if !empty {
+            bail!(
+                "--out {} exists and is not an empty directory; choose another or remove it",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Runs `glider robustness`.
+///
+/// # Errors
+/// Bad arguments (before anything is written), an unreadable policy, I/O.
+pub fn run_cli(a: RobustnessArgs) -> Result<()> {
+    let study = Study {
+        conditions: conditions(&a),
+        flights: a.flights,
+        starts: starts(&a.starts)?,
+        seed: a.seed,
+        precision: a.precision,
+    };
+    study.check()?;
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    check_out(&a.out)?;
+    let bytes = read_policy(&a.policy)?;
+    // Decode once before the directory is made, so a bad file leaves nothing.
+    policy_runtime::PolicyView::from_bytes(bytes.as_bytes())
+        .with_context(|| format!("policy file {}", a.policy.display()))?;
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("cannot start the worker threads")?;
+    let total = study.flights * study.conditions.len() as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} flights ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let t0 = Instant::now();
+    let result: StudyResult = pool.install(|| run(bytes.as_bytes(), &study, &|| bar.inc(1)))?;
+    let wall = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+
+    let summary = report::Summary {
+        policy: a.policy.display().to_string(),
+        starts: a.starts.clone(),
+        seed: a.seed,
+        precision: match a.precision {
+            Precision::F32 => "f32".into(),
+            Precision::F64 => "f64".into(),
+        },
+        wall_s: wall,
+        flights_per_s: total as f64 / wall.max(1e-9),
+        threads,
+        conditions: study
+            .conditions
+            .iter()
+            .enumerate()
+            .map(|(i, c)| report::summarise(i, c, &result.flights))
+            .collect(),
+    };
+    write_all(&a.out, &study, &result, &summary)?;
+    let mut out = std::io::stdout();
+    for c in &summary.conditions {
+        writeln!(
+            out,
+            "{}: landed {:.1}%, |x_T-100| <= 1 {:.1}%, <= 0.1 {:.1}%, |theta_T-45| <= 5deg {:.1}%, both {:.1}%",
+            c.condition.name,
+            100.0 * c.landed,
+            100.0 * c.x_within_1,
+            100.0 * c.x_within_0_1,
+            100.0 * c.theta_within_5deg,
+            100.0 * c.both_1_and_5deg
+        )?;
+    }
+    writeln!(
+        out,
+        "{total} flights in {wall:.1} s ({:.0} flights/s, {threads} threads); wrote {}",
+        summary.flights_per_s,
+        a.out.display()
+    )?;
+    Ok(())
+}
+
+/// Writes every output into a temporary sibling directory, then renames it
+/// into place: a failure leaves no partial `--out`.
+fn write_all(
+    out: &Path,
+    study: &Study,
+    result: &StudyResult,
+    summary: &report::Summary,
+) -> Result<()> {
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "robustness".into());
+    let tmp = out.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+    let write = || -> Result<()> {
+        std::fs::create_dir_all(&tmp)
+            .with_context(|| format!("cannot create {}", tmp.display()))?;
+        let mut w = csv::Writer::from_path(tmp.join("flights.csv"))
+            .with_context(|| format!("cannot write {}", tmp.join("flights.csv").display()))?;
+        for f in &result.flights {
+            w.serialize(f)?;
+        }
+        w.flush()?;
+        std::fs::write(
+            tmp.join("summary.json"),
+            serde_json::to_string_pretty(summary)? + "\n",
+        )?;
+        std::fs::write(tmp.join("summary.md"), report::markdown(summary))?;
+        let nominal = result.nominal_paths.first().cloned().unwrap_or_default();
+        figures::envelopes_svg(
+            &tmp.join("envelopes.svg"),
+            &study.conditions,
+            &result.envelopes,
+            &nominal,
+            &format!("Envelopes of {} trajectories per condition", study.flights),
+        )?;
+        figures::starts_svg(
+            &tmp.join("starts.svg"),
+            &result.nominal_paths,
+            "Nominal flights from the starts",
+        )?;
+        figures::landings_svg(
+            &tmp.join("landings.svg"),
+            &study.conditions,
+            &result.flights,
+            "Landings: x_T against θ_T",
+        )?;
+        if out.exists() {
+            std::fs::remove_dir(out)
+                .with_context(|| format!("cannot replace {}", out.display()))?;
+        }
+        std::fs::rename(&tmp, out)
+            .with_context(|| format!("cannot move the results to {}", out.display()))?;
+        Ok(())
+    };
+    let r = write();
+    if r.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    r
+}
