@@ -245,6 +245,7 @@ fn cli_writes_every_output() {
         "1",
         "--threads",
         "2",
+        "--png",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -256,6 +257,9 @@ fn cli_writes_every_output() {
         "envelopes.svg",
         "starts.svg",
         "landings.svg",
+        "envelopes.png",
+        "starts.png",
+        "landings.png",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }

@@ -57,6 +57,9 @@ pub struct RobustnessArgs {
     /// per value (σ = 0).
     #[arg(long, value_delimiter = ',')]
     pub quantize: Vec<u32>,
+    /// Also write each figure as PNG (same content and size, embedded font).
+    #[arg(long)]
+    pub png: bool,
     /// Output directory (created; must not exist or be empty).
     #[arg(long)]
     pub out: PathBuf,
@@ -174,7 +177,7 @@ pub fn run_cli(a: RobustnessArgs) -> Result<()> {
             .map(|(i, c)| report::summarise(i, c, &result.flights))
             .collect(),
     };
-    write_all(&a.out, &study, &result, &summary)?;
+    write_all(&a.out, &study, &result, &summary, a.png)?;
     let mut out = std::io::stdout();
     for c in &summary.conditions {
         writeln!(
@@ -204,6 +207,7 @@ fn write_all(
     study: &Study,
     result: &StudyResult,
     summary: &report::Summary,
+    png: bool,
 ) -> Result<()> {
     let name = out
         .file_name()
@@ -225,24 +229,27 @@ fn write_all(
         )?;
         std::fs::write(tmp.join("summary.md"), report::markdown(summary))?;
         let nominal = result.nominal_paths.first().cloned().unwrap_or_default();
-        figures::envelopes_svg(
-            &tmp.join("envelopes.svg"),
-            &study.conditions,
-            &result.envelopes,
-            &nominal,
-            &format!("Envelopes of {} trajectories per condition", study.flights),
-        )?;
-        figures::starts_svg(
-            &tmp.join("starts.svg"),
-            &result.nominal_paths,
-            "Nominal flights from the starts",
-        )?;
-        figures::landings_svg(
-            &tmp.join("landings.svg"),
-            &study.conditions,
-            &result.flights,
-            "Landings: x_T against θ_T",
-        )?;
+        let exts: &[&str] = if png { &["svg", "png"] } else { &["svg"] };
+        for ext in exts {
+            figures::envelopes_svg(
+                &tmp.join(format!("envelopes.{ext}")),
+                &study.conditions,
+                &result.envelopes,
+                &nominal,
+                &format!("Envelopes of {} trajectories per condition", study.flights),
+            )?;
+            figures::starts_svg(
+                &tmp.join(format!("starts.{ext}")),
+                &result.nominal_paths,
+                "Nominal flights from the starts",
+            )?;
+            figures::landings_svg(
+                &tmp.join(format!("landings.{ext}")),
+                &study.conditions,
+                &result.flights,
+                "Landings: x_T against θ_T",
+            )?;
+        }
         if out.exists() {
             std::fs::remove_dir(out)
                 .with_context(|| format!("cannot replace {}", out.display()))?;

@@ -3,8 +3,10 @@
 //! and a landing scatter x_T against θ_T per condition.
 
 use super::{Condition, FlightRecord, Path2};
+use crate::plot::render::{render, Figure};
 use crate::plot::PlotError;
 use glider_core::ground;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -141,13 +143,6 @@ fn colour(c: &Condition, i: usize) -> RGBColor {
     }
 }
 
-fn draw_err(out: &Path, e: impl std::fmt::Display) -> PlotError {
-    PlotError::Draw {
-        path: out.display().to_string(),
-        msg: e.to_string(),
-    }
-}
-
 fn path_bounds(paths: &[&[(f64, f64)]]) -> (f64, f64, f64, f64) {
     let mut b = (
         f64::INFINITY,
@@ -194,8 +189,8 @@ fn draw_ground<DB: DrawingBackend>(
     Ok(())
 }
 
-/// `envelopes.svg`: per perturbed condition the envelope of its
-/// trajectories, the nominal flight on top (paper Fig. 4b).
+/// `envelopes.svg` (or `.png`): per perturbed condition the envelope of
+/// its trajectories, the nominal flight on top (paper Fig. 4b).
 ///
 /// # Errors
 /// [`PlotError::Draw`] if the file cannot be written.
@@ -206,72 +201,98 @@ pub fn envelopes_svg(
     nominal: &[(f64, f64)],
     title: &str,
 ) -> Result<(), PlotError> {
-    let mut b = path_bounds(&[nominal]);
-    for e in envelopes {
-        if let Some((x0, x1, y0, y1)) = e.bounds() {
-            b = (b.0.min(x0), b.1.max(x1), b.2.min(y0), b.3.max(y1));
-        }
+    render(
+        &EnvelopesFigure {
+            conditions,
+            envelopes,
+            nominal,
+            title,
+        },
+        out,
+    )
+}
+
+struct EnvelopesFigure<'a> {
+    conditions: &'a [Condition],
+    envelopes: &'a [Envelope],
+    nominal: &'a [(f64, f64)],
+    title: &'a str,
+}
+
+impl Figure for EnvelopesFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 520)
     }
-    let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
-    let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
-    let root = SVGBackend::new(out, (1000, 520)).into_drawing_area();
-    let go = || -> Result<(), String> {
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x")
-            .y_desc("y")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        // Widest spread first so that the narrower ones stay visible.
-        let mut order: Vec<usize> = (0..conditions.len()).collect();
-        order.sort_by(|&a, &b| conditions[b].sigma.total_cmp(&conditions[a].sigma));
-        for i in order {
-            if conditions[i].is_deterministic()
-                && conditions[i].delay == 0
-                && conditions[i].quantize_bits == 0
-            {
-                continue;
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (conditions, envelopes, nominal, title) =
+            (self.conditions, self.envelopes, self.nominal, self.title);
+        let mut b = path_bounds(&[nominal]);
+        for e in envelopes {
+            if let Some((x0, x1, y0, y1)) = e.bounds() {
+                b = (b.0.min(x0), b.1.max(x1), b.2.min(y0), b.3.max(y1));
             }
-            let c = colour(&conditions[i], i);
-            let polys = envelopes[i].polygons();
-            for (k, poly) in polys.into_iter().enumerate() {
-                let s = chart
-                    .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.45).filled())))
-                    .map_err(|e| e.to_string())?;
-                if k == 0 {
-                    s.label(conditions[i].name.clone()).legend(move |(x, y)| {
-                        Rectangle::new([(x, y - 5), (x + 16, y + 5)], c.mix(0.45).filled())
-                    });
+        }
+        let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
+        let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
+        {
+            let mut chart = ChartBuilder::on(root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc("x")
+                .y_desc("y")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            // Widest spread first so that the narrower ones stay visible.
+            let mut order: Vec<usize> = (0..conditions.len()).collect();
+            order.sort_by(|&a, &b| conditions[b].sigma.total_cmp(&conditions[a].sigma));
+            for i in order {
+                if conditions[i].is_deterministic()
+                    && conditions[i].delay == 0
+                    && conditions[i].quantize_bits == 0
+                {
+                    continue;
+                }
+                let c = colour(&conditions[i], i);
+                let polys = envelopes[i].polygons();
+                for (k, poly) in polys.into_iter().enumerate() {
+                    let s = chart
+                        .draw_series(std::iter::once(Polygon::new(poly, c.mix(0.45).filled())))
+                        .map_err(|e| e.to_string())?;
+                    if k == 0 {
+                        s.label(conditions[i].name.clone()).legend(move |(x, y)| {
+                            Rectangle::new([(x, y - 5), (x + 16, y + 5)], c.mix(0.45).filled())
+                        });
+                    }
                 }
             }
+            draw_ground(&mut chart, x0, x1)?;
+            chart
+                .draw_series(LineSeries::new(
+                    nominal.iter().copied(),
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(|e| e.to_string())?
+                .label("nominal")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2))
+                });
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.85))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| e.to_string())?;
+            Ok(())
         }
-        draw_ground(&mut chart, x0, x1)?;
-        chart
-            .draw_series(LineSeries::new(
-                nominal.iter().copied(),
-                BLACK.stroke_width(2),
-            ))
-            .map_err(|e| e.to_string())?
-            .label("nominal")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.85))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
-    };
-    go().map_err(|e| draw_err(out, e))
+    }
 }
 
 /// `starts.svg`: the nominal trajectories from the distinct starts (paper
@@ -280,41 +301,54 @@ pub fn envelopes_svg(
 /// # Errors
 /// [`PlotError::Draw`] if the file cannot be written.
 pub fn starts_svg(out: &Path, paths: &[Path2], title: &str) -> Result<(), PlotError> {
-    let refs: Vec<&[(f64, f64)]> = paths.iter().map(|p| p.as_slice()).collect();
-    let b = path_bounds(&refs);
-    let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
-    let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
-    let root = SVGBackend::new(out, (1000, 520)).into_drawing_area();
-    let go = || -> Result<(), String> {
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x")
-            .y_desc("y")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (i, p) in paths.iter().enumerate() {
-            let c = Palette99::pick(i);
-            chart
-                .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(1)))
+    render(&StartsFigure { paths, title }, out)
+}
+
+struct StartsFigure<'a> {
+    paths: &'a [Path2],
+    title: &'a str,
+}
+
+impl Figure for StartsFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (1000, 520)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (paths, title) = (self.paths, self.title);
+        let refs: Vec<&[(f64, f64)]> = paths.iter().map(|p| p.as_slice()).collect();
+        let b = path_bounds(&refs);
+        let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
+        let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
+        {
+            let mut chart = ChartBuilder::on(root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(|e| e.to_string())?;
-            if let Some(&s) = p.first() {
+            chart
+                .configure_mesh()
+                .x_desc("x")
+                .y_desc("y")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, p) in paths.iter().enumerate() {
+                let c = Palette99::pick(i);
                 chart
-                    .draw_series(std::iter::once(TriangleMarker::new(s, 5, c.filled())))
+                    .draw_series(LineSeries::new(p.iter().copied(), c.stroke_width(1)))
                     .map_err(|e| e.to_string())?;
+                if let Some(&s) = p.first() {
+                    chart
+                        .draw_series(std::iter::once(TriangleMarker::new(s, 5, c.filled())))
+                        .map_err(|e| e.to_string())?;
+                }
             }
+            draw_ground(&mut chart, x0, x1)?;
+            Ok(())
         }
-        draw_ground(&mut chart, x0, x1)?;
-        root.present().map_err(|e| e.to_string())
-    };
-    go().map_err(|e| draw_err(out, e))
+    }
 }
 
 /// `landings.svg`: x_T against θ_T of the landed flights, one colour per
@@ -328,62 +362,83 @@ pub fn landings_svg(
     flights: &[FlightRecord],
     title: &str,
 ) -> Result<(), PlotError> {
-    let landed = |f: &&FlightRecord| f.outcome == glider_core::Outcome::Landed.name();
-    let pts: Vec<&FlightRecord> = flights.iter().filter(landed).collect();
-    let (mut xl, mut xh) = (95.0f64, 105.0f64);
-    for f in &pts {
-        if f.x_t.is_finite() {
-            xl = xl.min(f.x_t);
-            xh = xh.max(f.x_t);
+    render(
+        &LandingsFigure {
+            conditions,
+            flights,
+            title,
+        },
+        out,
+    )
+}
+
+struct LandingsFigure<'a> {
+    conditions: &'a [Condition],
+    flights: &'a [FlightRecord],
+    title: &'a str,
+}
+
+impl Figure for LandingsFigure<'_> {
+    fn size(&self) -> (u32, u32) {
+        (900, 600)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (conditions, flights, title) = (self.conditions, self.flights, self.title);
+        let landed = |f: &&FlightRecord| f.outcome == glider_core::Outcome::Landed.name();
+        let pts: Vec<&FlightRecord> = flights.iter().filter(landed).collect();
+        let (mut xl, mut xh) = (95.0f64, 105.0f64);
+        for f in &pts {
+            if f.x_t.is_finite() {
+                xl = xl.min(f.x_t);
+                xh = xh.max(f.x_t);
+            }
+        }
+        {
+            let mut chart = ChartBuilder::on(root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d((xl - 1.0)..(xh + 1.0), 0.0..360.0)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc("x_T")
+                .y_desc("θ_T (degrees, wrapped)")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (ci, c) in conditions.iter().enumerate() {
+                let mine: Vec<&&FlightRecord> = pts.iter().filter(|f| f.condition == ci).collect();
+                let every = mine.len().div_ceil(2000).max(1);
+                let col = colour(c, ci);
+                chart
+                    .draw_series(
+                        mine.iter()
+                            .step_by(every)
+                            .map(|f| Circle::new((f.x_t, f.theta_t_deg), 2, col.mix(0.6).filled())),
+                    )
+                    .map_err(|e| e.to_string())?
+                    .label(c.name.clone())
+                    .legend(move |(x, y)| Circle::new((x + 8, y), 4, col.filled()));
+            }
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (100.0, 45.0),
+                    8,
+                    BLACK.stroke_width(2),
+                )))
+                .map_err(|e| e.to_string())?
+                .label("target (100, 45°)")
+                .legend(|(x, y)| Cross::new((x + 8, y), 5, BLACK.stroke_width(2)));
+            chart
+                .configure_series_labels()
+                .border_style(BLACK)
+                .background_style(WHITE.mix(0.85))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| e.to_string())?;
+            Ok(())
         }
     }
-    let root = SVGBackend::new(out, (900, 600)).into_drawing_area();
-    let go = || -> Result<(), String> {
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d((xl - 1.0)..(xh + 1.0), 0.0..360.0)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc("x_T")
-            .y_desc("θ_T (degrees, wrapped)")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (ci, c) in conditions.iter().enumerate() {
-            let mine: Vec<&&FlightRecord> = pts.iter().filter(|f| f.condition == ci).collect();
-            let every = mine.len().div_ceil(2000).max(1);
-            let col = colour(c, ci);
-            chart
-                .draw_series(
-                    mine.iter()
-                        .step_by(every)
-                        .map(|f| Circle::new((f.x_t, f.theta_t_deg), 2, col.mix(0.6).filled())),
-                )
-                .map_err(|e| e.to_string())?
-                .label(c.name.clone())
-                .legend(move |(x, y)| Circle::new((x + 8, y), 4, col.filled()));
-        }
-        chart
-            .draw_series(std::iter::once(Cross::new(
-                (100.0, 45.0),
-                8,
-                BLACK.stroke_width(2),
-            )))
-            .map_err(|e| e.to_string())?
-            .label("target (100, 45°)")
-            .legend(|(x, y)| Cross::new((x + 8, y), 5, BLACK.stroke_width(2)));
-        chart
-            .configure_series_labels()
-            .border_style(BLACK)
-            .background_style(WHITE.mix(0.85))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
-    };
-    go().map_err(|e| draw_err(out, e))
 }
