@@ -415,8 +415,20 @@ pub fn host_policy_flight(bytes: &[u8]) -> Result<Flight, HarnessError> {
         .map_err(|e| err(format!("policy rejected on the host: {e}")))?;
     let setup = FlightSetup::from_metadata(view.metadata());
     let mut ctl = DynController::new(view).map_err(|e| err(format!("not a glider policy: {e}")))?;
-    Ok(host_flight(setup, |_, s| ctl.torque(s)))
+    // As the firmware: a refused state holds the last torque.
+    let mut last = 0.0;
+    Ok(host_flight(setup, |_, s| {
+        if let Ok(tau) = ctl.torque(s) {
+            last = tau;
+        }
+        last
+    }))
 }
+
+/// A controller as a closure: `Controller::action` and `Controller::torque`
+/// of a state, or why it refused the state.
+pub type ActionTorque<'a> =
+    dyn Fn(&State<f32>) -> Result<(f32, f32), policy_runtime::StateError> + 'a;
 
 /// The firmware's default policy, committed in the repository and
 /// reproduced by [`test_policy_spec`] (`cargo run -p host-tests --example
@@ -582,16 +594,15 @@ pub fn committed_policies() -> Vec<PathBuf> {
 /// # Errors
 /// (Inside the `Some`) what [`policy_runtime::Controller::from_bytes`]
 /// reports.
-#[allow(clippy::type_complexity)]
 pub fn const_controller<'a>(
     bytes: &'a [u8],
-) -> Option<Result<Box<dyn Fn(&State<f32>) -> (f32, f32) + 'a>, policy_runtime::DecodeError>> {
+) -> Option<Result<Box<ActionTorque<'a>>, policy_runtime::DecodeError>> {
     fn make<'a, const H1: usize, const H2: usize, const H3: usize>(
         bytes: &'a [u8],
-    ) -> Result<Box<dyn Fn(&State<f32>) -> (f32, f32) + 'a>, policy_runtime::DecodeError> {
+    ) -> Result<Box<ActionTorque<'a>>, policy_runtime::DecodeError> {
         let ctl = policy_runtime::Controller::<'a, H1, H2, H3, 1>::from_bytes(bytes)?;
         Ok(Box::new(move |s: &State<f32>| {
-            (ctl.action(s), ctl.torque(s))
+            Ok((ctl.action(s)?, ctl.torque(s)?))
         }))
     }
     let view = PolicyView::from_bytes(bytes).ok()?;

@@ -43,10 +43,10 @@ fn own_flight(bytes: &[u8], x0: f64, theta0: f64) -> (Vec<Row>, String, u32, f32
     let row = |t: f32, s: &State<f32>, tau: f32| [t, s.x, s.y, s.theta, s.u, s.v, s.w, tau];
     while ep.outcome().is_none() {
         let s = *ep.state();
-        let tau = ctl.torque(&s);
+        let tau = ctl.torque(&s).expect("a flight's state is in range");
         if let Some(f) = &fixed {
             assert_eq!(
-                f(&s).1.to_bits(),
+                f(&s).expect("in range").1.to_bits(),
                 tau.to_bits(),
                 "Controller vs DynController"
             );

@@ -16,8 +16,9 @@
 //! * the const-generic `Controller::action`, `forward_dyn` on the features,
 //!   and `DynController::action` — what `trainer::eval::fly` calls at each
 //!   control interval (eval.rs has no other per-state action function) —
-//!   give identical `f32::to_bits` (NaN: both NaN, payloads are not
-//!   guaranteed by Rust);
+//!   give identical `f32::to_bits`, finite, for every state within the
+//!   controller's range (`policy_runtime::STATE_LIMIT`), and both
+//!   controllers refuse exactly the states outside it (`StateError`);
 //! * along flights flown by `trainer::eval::fly` at f32 itself, every
 //!   torque it recorded equals `Controller::torque` of the recorded state
 //!   bit for bit;
@@ -32,8 +33,8 @@
 use glider_core::{features, Episode, Objective, Params, State, TaskConfig, N_FEATURES};
 use host_tests::{committed_policies, const_controller, same_f32, ulp_distance};
 use policy_runtime::{
-    encode, forward_dyn, Activation, AlignedBytes, Arch, DynController, Metadata, PolicySpec,
-    PolicyView,
+    check_state, encode, forward_dyn, Activation, AlignedBytes, Arch, DynController, Metadata,
+    PolicySpec, PolicyView,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -467,19 +468,43 @@ fn check_network(
             continue;
         }
         checked += 1;
-        let a_dyn = dyn_ctl.action(s);
-        let (a_c, tau_c) = ctl(s);
+        // Both controllers refuse exactly the states outside the documented
+        // range, and return a finite action and torque for all others.
+        let accepted = check_state(s).is_ok();
+        let dyn_a = dyn_ctl.action(s);
+        let dyn_tau = dyn_ctl.torque(s);
+        let fixed = ctl(s);
+        assert_eq!(
+            dyn_a.is_ok(),
+            accepted,
+            "{label}: state {k} {s:?}: {dyn_a:?}"
+        );
+        assert_eq!(dyn_tau.is_ok(), accepted, "{label}: state {k} {s:?}");
+        assert_eq!(fixed.is_ok(), accepted, "{label}: state {k} {s:?}");
+        if let (Err(a), Err(b), Err(c)) = (dyn_a, dyn_tau, fixed) {
+            assert!(
+                a == b && b == c,
+                "{label}: state {k}: errors {a:?} {b:?} {c:?}"
+            );
+        }
+        let (a_c, tau_c) = fixed.unwrap_or((f32::NAN, f32::NAN));
+        let (a_dyn, tau_dyn) = (dyn_a.unwrap_or(f32::NAN), dyn_tau.unwrap_or(f32::NAN));
+        if accepted {
+            assert!(
+                a_dyn.is_finite() && tau_dyn.is_finite(),
+                "{label}: state {k} {s:?}"
+            );
+        }
         // forward_dyn is what DynController runs; check it directly on a
-        // sample of the states (it costs a third pass).
-        let a_fd = if k % 8 == 0 {
+        // sample of the accepted states (it costs a third pass).
+        let a_fd = if k % 8 == 0 && accepted {
             forward_dyn(&arch, view.params(), &features(s), &mut scratch, &mut out)
                 .expect("shapes");
             out[0]
         } else {
             a_dyn
         };
-        let tau_dyn = dyn_ctl.torque(s);
-        if a_dyn.is_nan() {
+        if !accepted {
             nan += 1;
         }
         if !(same_f32(a_dyn, a_c) && same_f32(a_dyn, a_fd) && same_f32(tau_dyn, tau_c))
@@ -519,7 +544,7 @@ fn check_network(
                 assert_eq!(f64::from(*b).to_bits(), a.to_bits(), "{label}: row not f32");
             }
             let s = state([v[1], v[2], v[3], v[4], v[5], v[6]]);
-            let (_, tau) = ctl(&s);
+            let (_, tau) = ctl(&s).expect("a flown state is in range");
             assert_eq!(
                 tau.to_bits(),
                 v[7].to_bits(),
@@ -532,8 +557,8 @@ fn check_network(
 
     eprintln!(
         "{label}: {checked} of the {} states (stride {stride}) bit-identical across DynController (trainer eval) / Controller \
-         (and forward_dyn on 1/8) ({} along flights, {} uniform, {} extreme; {nan} NaN actions compared as \
-         NaN), plus {flown} torques of trainer::eval::fly f32 flights",
+         (and forward_dyn on 1/8) ({} along flights, {} uniform, {} extreme; {nan} states refused by both \
+         controllers as outside the range, e.g. ±1e30, ±inf, NaN), plus {flown} torques of trainer::eval::fly f32 flights",
         st.all.len(),
         st.traj,
         st.uniform,

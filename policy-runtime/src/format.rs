@@ -137,6 +137,45 @@ pub enum DecodeError {
         /// Its index in the parameter block (`mean`, `scale`, weights).
         index: usize,
     },
+    // Value checks (`validate.rs`, docs/policy-format.md "Value checks"):
+    // after all of the above, in this order.
+    /// A standardisation scale is zero, negative or subnormal.
+    InvalidScale {
+        /// Its input index (0 = the first scale).
+        index: usize,
+    },
+    /// A mean, weight or bias is subnormal.
+    SubnormalParam {
+        /// Its index in the parameter block.
+        index: usize,
+    },
+    /// A parameter's magnitude exceeds
+    /// [`MAX_PARAM_ABS`](crate::MAX_PARAM_ABS).
+    ParamTooLarge {
+        /// Its index in the parameter block.
+        index: usize,
+    },
+    /// A layer's pre-activations could exceed
+    /// [`MAX_PREACTIVATION`](crate::MAX_PREACTIVATION) for an input within
+    /// ±[`STATE_LIMIT`](crate::STATE_LIMIT) (see
+    /// [`check_params`](crate::check_params)).
+    MayOverflow {
+        /// The layer (0 = the first hidden layer; the output layer last).
+        layer: usize,
+    },
+    /// The aspect ratio β is not in (0, 1].
+    InvalidBeta,
+    /// The density ratio ρ* is not finite and positive.
+    InvalidRho,
+    /// The control interval Δt is outside
+    /// [`MIN_DT`](crate::MIN_DT)..=[`MAX_DT`](crate::MAX_DT).
+    InvalidDt,
+    /// substeps is 0, above glider-core's `MAX_SUBSTEPS`, or makes the RK4
+    /// step Δt/substeps leave [`MIN_H`](crate::MIN_H)..=[`MAX_H`](crate::MAX_H).
+    InvalidSubsteps,
+    /// The evaluation record has a non-finite field, θ_T outside [0, 360),
+    /// or a negative T or E.
+    InvalidEvaluation,
 }
 
 impl core::fmt::Display for DecodeError {
@@ -175,6 +214,43 @@ impl core::fmt::Display for DecodeError {
             }
             DecodeError::NonFinite { index } => {
                 write!(f, "parameter {index} of the policy is not finite")
+            }
+            DecodeError::InvalidScale { index } => write!(
+                f,
+                "standardisation scale {index} of the policy is not a positive normal f32"
+            ),
+            DecodeError::SubnormalParam { index } => {
+                write!(f, "parameter {index} of the policy is subnormal")
+            }
+            DecodeError::ParamTooLarge { index } => write!(
+                f,
+                "parameter {index} of the policy exceeds ±{:e}",
+                crate::MAX_PARAM_ABS
+            ),
+            DecodeError::MayOverflow { layer } => write!(
+                f,
+                "layer {layer} of the policy can exceed {:e} for a state within ±{:e}",
+                crate::MAX_PREACTIVATION,
+                crate::STATE_LIMIT
+            ),
+            DecodeError::InvalidBeta => f.write_str("policy metadata: beta is not in (0, 1]"),
+            DecodeError::InvalidRho => {
+                f.write_str("policy metadata: rho is not finite and positive")
+            }
+            DecodeError::InvalidDt => write!(
+                f,
+                "policy metadata: dt is not in [{}, {}]",
+                crate::MIN_DT,
+                crate::MAX_DT
+            ),
+            DecodeError::InvalidSubsteps => write!(
+                f,
+                "policy metadata: substeps must make dt/substeps lie in [{:e}, {}]",
+                crate::MIN_H,
+                crate::MAX_H
+            ),
+            DecodeError::InvalidEvaluation => {
+                f.write_str("policy metadata: the evaluation record is not finite or out of range")
             }
         }
     }
@@ -266,7 +342,9 @@ impl<'a> PolicyView<'a> {
     /// [`Malformed`](DecodeError::Malformed),
     /// [`TrailingBytes`](DecodeError::TrailingBytes)); then
     /// [`BadChecksum`](DecodeError::BadChecksum); then the contents (name,
-    /// architecture, parameter count, alignment, finiteness).
+    /// architecture, parameter count, alignment, finiteness); then the
+    /// value checks of [`check_params`](crate::check_params) and
+    /// [`Metadata::check`].
     pub fn from_bytes(bytes: &'a [u8]) -> Result<Self, DecodeError> {
         let magic = bytes.get(..4).ok_or(DecodeError::Truncated)?;
         if magic != MAGIC {
@@ -310,6 +388,8 @@ impl<'a> PolicyView<'a> {
         if let Some(index) = params.iter().position(|p| !p.is_finite()) {
             return Err(DecodeError::NonFinite { index });
         }
+        crate::validate::check_params(&file.arch, params)?;
+        file.metadata.check()?;
         Ok(Self {
             arch: file.arch,
             metadata: file.metadata,

@@ -23,9 +23,19 @@
 //! // On the microcontroller:
 //! // static POLICY: &[u8] = policy_runtime::include_policy!("policy.glpf");
 //! let ctl = Controller::<4, 4, 0, 1>::from_bytes(bytes)?; // 7→4→4→1, validated once
-//! let state = glider_core::State::<f32>::default();
-//! let tau = ctl.torque(&state); // cannot fail from here on
-//! assert!(tau.abs() < 1.0);
+//! use glider_core::State;
+//! let state = State::<f32>::default();
+//! // A non-finite or out-of-range state is refused: the caller decides what
+//! // to command instead (here: hold the last torque).
+//! let mut last = 0.0;
+//! let tau = match ctl.torque(&state) {
+//!     Ok(tau) => tau,
+//!     Err(StateError::NonFinite | StateError::OutOfRange) => last,
+//!     Err(_) => 0.0,
+//! };
+//! last = tau;
+//! assert!(last.abs() < 1.0);
+//! assert!(ctl.torque(&State { u: f32::NAN, ..state }).is_err());
 //! # Ok::<(), DecodeError>(())
 //! ```
 //!
@@ -42,8 +52,10 @@
 //!   kernel [`dense`]: **the trainer must evaluate and export through these**
 //!   (or through [`PolicyView`]), never through a forward pass of its own.
 //! * [`Controller`]`<'a, H1, H2, H3, OUT>` for the glider (7 inputs):
-//!   [`Controller::action`]`(&State<f32>) -> f32` (the policy mean, output 0)
-//!   and [`Controller::torque`] = `libm::tanhf(action)`; the observation is
+//!   [`Controller::action`]`(&State<f32>) -> Result<f32, StateError>` (the
+//!   policy mean, output 0) and [`Controller::torque`] = `libm::tanhf(action)`:
+//!   a state with a non-finite component or one beyond ±[`STATE_LIMIT`] is
+//!   refused ([`StateError`]), never turned into a NaN torque; the observation is
 //!   [`glider_core::features`]. With `std`: `DynController` for run-time
 //!   sizes.
 //! * Encoding: [`encode_into`]`(&PolicyParts, &mut [u8])` (no_std, no
@@ -65,8 +77,9 @@
 //! Specified byte by byte in `docs/policy-format.md`: a postcard struct
 //! (magic `GLPF`, [`FORMAT_VERSION`], architecture, metadata, name, 0–3
 //! bytes of padding, the parameter block of little-endian f32 at a file
-//! offset that is a multiple of 4, CRC-32). Validation checks all of it once;
-//! the parameters are then read in place from the file's bytes, so a
+//! offset that is a multiple of 4, CRC-32). Validation checks all of it once,
+//! and then the values ([`check_params`], [`Metadata::check`]: scales, magnitudes,
+//! a derived overflow bound, physical metadata bounds); the parameters are then read in place from the file's bytes, so a
 //! policy in flash costs no RAM for weights. **Little-endian targets only**
 //! (a compile error elsewhere); the buffer must be 4-byte aligned, else
 //! [`DecodeError::Misaligned`].
@@ -116,8 +129,10 @@ mod crc;
 mod format;
 pub mod mlp;
 mod policy;
+mod state;
 #[cfg(feature = "std")]
 mod std_support;
+mod validate;
 
 pub use crc::crc32;
 pub use format::{
@@ -126,5 +141,7 @@ pub use format::{
 };
 pub use mlp::{dense, forward_dyn, Activation, Arch, ArchError, ShapeError, MAX_HIDDEN_LAYERS};
 pub use policy::{Controller, Policy, Policy2, Policy3};
+pub use state::{check_state, StateError, STATE_LIMIT};
 #[cfg(feature = "std")]
 pub use std_support::{encode, AlignedBytes, DynController, PolicySpec};
+pub use validate::{check_params, MAX_DT, MAX_H, MAX_PARAM_ABS, MAX_PREACTIVATION, MIN_DT, MIN_H};

@@ -5,6 +5,7 @@ use glider_core::{features, State, N_FEATURES};
 
 use crate::format::{DecodeError, Metadata, PolicyView};
 use crate::mlp::{dense_layer, standardise_into, Activation};
+use crate::state::{check_state, StateError};
 
 /// A validated policy whose sizes are fixed at compile time:
 /// `IN → H1 → H2 → H3 → OUT`, where a hidden width of 0 means "no such
@@ -195,15 +196,33 @@ impl<'a, const H1: usize, const H2: usize, const H3: usize, const OUT: usize>
     }
 
     /// The policy mean `a` (output 0) for this state.
-    pub fn action(&self, state: &State<f32>) -> f32 {
+    ///
+    /// # Errors
+    /// [`StateError::NonFinite`] or [`StateError::OutOfRange`] for a state
+    /// with a component that is not finite or beyond ±[`STATE_LIMIT`](crate::STATE_LIMIT)
+    /// (`crate::STATE_LIMIT`); [`StateError::NonFiniteAction`] if the
+    /// action is not finite (unreachable for a validated policy and an
+    /// accepted state). No action is computed for a refused state.
+    pub fn action(&self, state: &State<f32>) -> Result<f32, StateError> {
+        check_state(state)?;
         let y = self.policy.forward(&features(state));
         // OUT > 0 is a compile-time property of `Policy`.
-        y.first().copied().unwrap_or(0.0)
+        let a = y.first().copied().unwrap_or(f32::NAN);
+        if a.is_finite() {
+            Ok(a)
+        } else {
+            Err(StateError::NonFiniteAction)
+        }
     }
 
-    /// The torque `τ = tanhf(a)`, in (−1, 1).
-    pub fn torque(&self, state: &State<f32>) -> f32 {
-        libm::tanhf(self.action(state))
+    /// The torque `τ = tanhf(a)`, finite and in [−1, 1] (strictly inside for
+    /// |a| below ≈ 9, where `tanhf` rounds to ±1).
+    ///
+    /// # Errors
+    /// As [`Controller::action`]: the caller decides what to command
+    /// instead (hold the last torque, or zero).
+    pub fn torque(&self, state: &State<f32>) -> Result<f32, StateError> {
+        self.action(state).map(libm::tanhf)
     }
 }
 

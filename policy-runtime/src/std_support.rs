@@ -10,6 +10,7 @@ use glider_core::{features, State, N_FEATURES};
 
 use crate::format::{encode_into, encoded_len, EncodeError, Metadata, PolicyParts, PolicyView};
 use crate::mlp::{Arch, ShapeError};
+use crate::state::{check_state, StateError};
 
 /// Everything a policy file holds, owned — what the trainer exports.
 #[derive(Clone, Debug, PartialEq)]
@@ -138,7 +139,9 @@ impl<'a> DynController<'a> {
         &self.view
     }
 
-    /// All policy outputs for this state.
+    /// All policy outputs for this state, unchecked (the state is not range
+    /// checked and the outputs may be non-finite for a refused state: fly
+    /// with [`DynController::torque`]).
     pub fn outputs(&mut self, state: &State<f32>) -> &[f32] {
         let obs = features(state);
         // Lengths were fixed from the architecture in `new`.
@@ -148,12 +151,24 @@ impl<'a> DynController<'a> {
     }
 
     /// The policy mean `a` (output 0) for this state.
-    pub fn action(&mut self, state: &State<f32>) -> f32 {
-        self.outputs(state)[0]
+    ///
+    /// # Errors
+    /// As [`Controller::action`](crate::Controller::action).
+    pub fn action(&mut self, state: &State<f32>) -> Result<f32, StateError> {
+        check_state(state)?;
+        let a = self.outputs(state)[0];
+        if a.is_finite() {
+            Ok(a)
+        } else {
+            Err(StateError::NonFiniteAction)
+        }
     }
 
-    /// The torque `τ = tanhf(a)`.
-    pub fn torque(&mut self, state: &State<f32>) -> f32 {
-        libm::tanhf(self.action(state))
+    /// The torque `τ = tanhf(a)`, finite.
+    ///
+    /// # Errors
+    /// As [`Controller::action`](crate::Controller::action).
+    pub fn torque(&mut self, state: &State<f32>) -> Result<f32, StateError> {
+        self.action(state).map(libm::tanhf)
     }
 }

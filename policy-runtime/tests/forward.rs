@@ -66,35 +66,38 @@ fn worked_example_by_hand() {
 
 #[test]
 fn summation_order_is_sequential() {
-    // 6 → 1, linear. In f32, 1e8 + 1 rounds back to 1e8 (the spacing there
-    // is 8), so the sequential order 0 + 1e8 + 1 + 1 + 1 − 1e8 + 1 gives
-    // exactly 1. Pairwise, four-accumulator or reversed orders give 0, 2 or
-    // 4 instead; this test pins the order of decision 1 (and covers both
-    // the unrolled part and the remainder of the inner loop).
+    // 6 → 1, linear. In f32, 2^19 + 2^-6 rounds back to 2^19 (the spacing
+    // there is 2^-4), so the sequential order 0 + 2^19 + e + e + e − 2^19 + e
+    // (e = 2^-6) gives exactly e. Pairwise, four-accumulator or reversed
+    // orders give 0, 2e or 4e instead; this test pins the order of decision
+    // 1 (and covers both the unrolled part and the remainder of the inner
+    // loop). (Parameters stay within the value checks' |p| ≤ 1e6.)
+    let big = 524_288.0f32; // 2^19
+    let e = 0.015_625f32; // 2^-6
     let s = spec(
         6,
         &[],
         Activation::Tanh,
         vec![0.0; 6],
         vec![1.0; 6],
-        vec![1e8, 1.0, 1.0, 1.0, -1e8, 1.0, 0.0],
+        vec![big, e, e, e, -big, e, 0.0],
     );
     let buf = aligned(&s);
     let p = Policy::<6, 0, 0, 0, 1>::from_bytes(buf.as_bytes()).unwrap();
-    assert_eq!(p.forward(&[1.0; 6]), [1.0]);
-    // The bias is the accumulator's initial value: with bias 1e8 and
-    // weights (1, 1, 1, 1, −1e8, 1) the sum is again 1.
+    assert_eq!(p.forward(&[1.0; 6]), [e]);
+    // The bias is the accumulator's initial value: with bias 2^19 and
+    // weights (e, e, e, e, −2^19, e) the sum is again e.
     let s2 = spec(
         6,
         &[],
         Activation::Tanh,
         vec![0.0; 6],
         vec![1.0; 6],
-        vec![1.0, 1.0, 1.0, 1.0, -1e8, 1.0, 1e8],
+        vec![e, e, e, e, -big, e, big],
     );
     let buf = aligned(&s2);
     let p = Policy::<6, 0, 0, 0, 1>::from_bytes(buf.as_bytes()).unwrap();
-    assert_eq!(p.forward(&[1.0; 6]), [1.0]);
+    assert_eq!(p.forward(&[1.0; 6]), [e]);
 }
 
 #[test]
@@ -242,11 +245,11 @@ proptest! {
         let obs = glider_core::features(&state);
         prop_assert_eq!(Controller::<6, 6, 0, 2>::observation(&state), obs);
         let a = ctl.policy().forward(&obs)[0];
-        prop_assert_eq!(ctl.action(&state).to_bits(), a.to_bits());
-        prop_assert_eq!(ctl.torque(&state).to_bits(), libm::tanhf(a).to_bits());
+        prop_assert_eq!(ctl.action(&state).unwrap().to_bits(), a.to_bits());
+        prop_assert_eq!(ctl.torque(&state).unwrap().to_bits(), libm::tanhf(a).to_bits());
         let mut dynctl = DynController::new(PolicyView::from_bytes(buf.as_bytes()).unwrap()).unwrap();
-        prop_assert_eq!(dynctl.action(&state).to_bits(), a.to_bits());
-        prop_assert_eq!(dynctl.torque(&state).to_bits(), libm::tanhf(a).to_bits());
+        prop_assert_eq!(dynctl.action(&state).unwrap().to_bits(), a.to_bits());
+        prop_assert_eq!(dynctl.torque(&state).unwrap().to_bits(), libm::tanhf(a).to_bits());
     }
 }
 

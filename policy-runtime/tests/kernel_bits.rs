@@ -260,9 +260,20 @@ fn spec_with(arch: Arch, rng: &mut Rng) -> PolicySpec {
     let n0 = arch.inputs();
     PolicySpec {
         mean: (0..n0).map(|_| rng.unit()).collect(),
-        scale: (0..n0).map(|_| rng.unit() * 2.0).collect(),
+        // Positive normal scales (the value checks refuse others).
+        scale: (0..n0).map(|_| 0.01 + rng.unit().abs() * 2.0).collect(),
+        // Within the value checks of a policy file: subnormals flushed to
+        // 0, magnitudes clamped to 1e6 (the kernel's own test above keeps
+        // the full nasty range).
         weights: (0..arch.weight_count())
-            .map(|_| rng.mostly_tame() * 0.25)
+            .map(|_| {
+                let w = rng.mostly_tame() * 0.25;
+                if w.is_subnormal() {
+                    0.0
+                } else {
+                    w.clamp(-1e6, 1e6)
+                }
+            })
             .collect(),
         arch,
         metadata: common::example_spec().metadata,

@@ -37,14 +37,38 @@ pub enum EvalError {
     /// Body or task parameters.
     #[error("{0}")]
     Param(String),
-    /// Reading or writing a file.
-    #[error("cannot read {path}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
+    /// Reading the policy file (not a regular file, too large, I/O).
+    #[error(transparent)]
+    Input(#[from] crate::fsio::InputError),
+    /// The controller refused the flight's state (non-finite or beyond
+    /// `policy_runtime::STATE_LIMIT`): the flight is abandoned.
+    #[error("controller refused the state at t = {t}: {why}")]
+    State {
+        /// Simulated time of the refused state.
+        t: f64,
+        /// Why.
+        why: policy_runtime::StateError,
     },
+    /// A start the task cannot fly from.
+    #[error("{0}")]
+    Start(String),
+}
+
+/// θ0 reduced into [−π, π] if it lies outside [−2π, 2π] (inside, it is kept
+/// bit for bit): in f32, θ stops changing for |θ0| ≳ 10⁴, where the
+/// increments of a control interval fall below half an ulp.
+pub fn reduce_theta0(theta0: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    if theta0.abs() <= two_pi {
+        theta0
+    } else {
+        let r = theta0.rem_euclid(two_pi);
+        if r > std::f64::consts::PI {
+            r - two_pi
+        } else {
+            r
+        }
+    }
 }
 
 /// The policy file's contents for the current network of `racer`.
@@ -173,7 +197,12 @@ fn fly_r<R: Real>(
     let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
     let mut rows = Vec::new();
     let outcome = loop {
-        let a = ctl.action(&ep.state().cast::<f32>());
+        let a = ctl
+            .action(&ep.state().cast::<f32>())
+            .map_err(|why| EvalError::State {
+                t: ep.time().to_f64(),
+                why,
+            })?;
         let mut r = row(ep.time(), ep.state(), 0.0).to_vec();
         let step = ep
             .step(R::from_f64(a as f64))
@@ -202,12 +231,26 @@ fn fly_r<R: Real>(
 }
 
 /// Flies the policy in `bytes` deterministically (the policy mean, through
-/// `policy-runtime`) from rest at (x0, 0) with angle θ0, for the body, task
-/// and substeps recorded in the file.
+/// `policy-runtime`) from rest at (x0, 0) with angle θ0 (reduced by
+/// [`reduce_theta0`]), for the body, task and substeps recorded in the
+/// file.
 ///
 /// # Errors
-/// A file that does not decode, or invalid parameters.
+/// A file that does not decode, a start outside the task's bounds
+/// (−50 ≤ x0 ≤ 200) or a non-finite θ0, invalid parameters, or a state the
+/// controller refuses.
 pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<Flight, EvalError> {
+    let bounds = TaskConfig::<f64>::new(Objective::Time);
+    if !(x0 >= bounds.x_min && x0 <= bounds.x_max) {
+        return Err(EvalError::Start(format!(
+            "x0 = {x0} is outside the task's bounds [{}, {}]",
+            bounds.x_min, bounds.x_max
+        )));
+    }
+    if !theta0.is_finite() {
+        return Err(EvalError::Start(format!("theta0 = {theta0} is not finite")));
+    }
+    let theta0 = reduce_theta0(theta0);
     let view = PolicyView::from_bytes(bytes).map_err(EvalError::Decode)?;
     let objective: Objective = view.metadata().objective.into();
     let mut ctl = DynController::new(view).map_err(EvalError::Shape)?;
@@ -217,13 +260,12 @@ pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<F
     }
 }
 
-/// Reads a policy file into aligned bytes.
+/// Reads a policy file (a regular file of at most
+/// [`MAX_POLICY_BYTES`](crate::fsio::MAX_POLICY_BYTES)) into aligned bytes.
 ///
 /// # Errors
-/// [`EvalError::Io`].
+/// [`EvalError::Input`].
 pub fn read_policy(path: &Path) -> Result<AlignedBytes, EvalError> {
-    AlignedBytes::read(path).map_err(|source| EvalError::Io {
-        path: path.display().to_string(),
-        source,
-    })
+    let bytes = crate::fsio::read_regular(path, crate::fsio::MAX_POLICY_BYTES)?;
+    Ok(AlignedBytes::new(&bytes))
 }

@@ -6,7 +6,9 @@
 //! (`src/main.rs`) is a thin command-line layer over this library.
 #![warn(missing_docs)]
 
+pub mod checkpoint;
 pub mod eval;
+pub mod fsio;
 pub mod nn;
 pub mod plot;
 pub mod pool;

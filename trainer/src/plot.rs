@@ -27,9 +27,20 @@ pub enum PlotError {
         /// The header found.
         header: String,
     },
+    /// The input is missing, not a regular file, or too large.
+    #[error(transparent)]
+    File(#[from] crate::fsio::InputError),
     /// The CSV holds no data row.
     #[error("{0} holds no data rows")]
     Empty(String),
+    /// A column the figure needs holds no finite number.
+    #[error("{path}: column {column:?} holds no finite number")]
+    NoFiniteValue {
+        /// The file.
+        path: String,
+        /// The column.
+        column: String,
+    },
     /// Drawing failed (usually: the output cannot be written).
     #[error("cannot draw {path}: {msg}")]
     Draw {
@@ -44,14 +55,17 @@ pub enum PlotError {
 /// number becomes NaN, so text columns such as `outcome` can be skipped).
 ///
 /// # Errors
-/// The file cannot be read, or a named column is missing, or it has no rows.
+/// The file cannot be read (or is not a regular file, or is larger than
+/// [`MAX_CSV_BYTES`](crate::fsio::MAX_CSV_BYTES)), a named column is
+/// missing, it has no rows, or a named column has no finite value.
 pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotError> {
     let p = path.display().to_string();
     let input = |msg: String| PlotError::Input {
         path: p.clone(),
         msg,
     };
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| input(e.to_string()))?;
+    let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
+    let mut rdr = csv::Reader::from_reader(file);
     let header = rdr.headers().map_err(|e| input(e.to_string()))?.clone();
     let mut idx = Vec::new();
     for n in names {
@@ -75,6 +89,14 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotEr
     }
     if cols[0].is_empty() {
         return Err(PlotError::Empty(p));
+    }
+    for (c, n) in cols.iter().zip(names) {
+        if !c.iter().any(|v| v.is_finite()) {
+            return Err(PlotError::NoFiniteValue {
+                path: p,
+                column: n.to_string(),
+            });
+        }
     }
     Ok(cols)
 }

@@ -272,14 +272,19 @@ impl Default for Config {
     }
 }
 
+/// Widest accepted hidden layer in a [`Config`].
+pub const MAX_HIDDEN_WIDTH: usize = 4096;
+
 /// The first bytes of a checkpoint file ([`Racer::save`]).
 pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 
 /// Checkpoint layout version, after [`CHECKPOINT_MAGIC`] as a little-endian
-/// u16; the postcard body follows. Changes whenever the serialised state
-/// changes (2: `Config::retrace_lambda`; 3: the σ annealing fields and
-/// the optional `Config::gamma`; 4: the optional `Config::memory_size`).
-pub const CHECKPOINT_VERSION: u16 = 4;
+/// u16; then the body's length and CRC-32 and the postcard body
+/// ([`crate::checkpoint`]). Changes whenever the serialised state or the
+/// frame changes (2: `Config::retrace_lambda`; 3: the σ annealing fields and
+/// the optional `Config::gamma`; 4: the optional `Config::memory_size`;
+/// 5: the body's length and CRC-32 in the header).
+pub const CHECKPOINT_VERSION: u16 = 5;
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -302,7 +307,7 @@ pub enum RacerError {
     #[error("episode: {0}")]
     Episode(EpisodeError),
     /// Reading or writing a checkpoint.
-    #[error("checkpoint {path}: {source}")]
+    #[error("checkpoint {path}")]
     Io {
         /// The file.
         path: String,
@@ -324,13 +329,24 @@ pub enum RacerError {
         expected: u16,
     },
     /// A checkpoint that does not decode.
-    #[error("checkpoint {path} does not decode: {source}")]
+    #[error("checkpoint {path} does not decode")]
     Codec {
         /// The file.
         path: String,
         /// The cause.
         source: postcard::Error,
     },
+    /// A damaged checkpoint: wrong length or CRC.
+    #[error("checkpoint {path} refused: {what}")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What failed.
+        what: String,
+    },
+    /// A checkpoint that is not a regular file or is too large.
+    #[error(transparent)]
+    Input(#[from] crate::fsio::InputError),
 }
 
 impl Config {
@@ -424,6 +440,16 @@ impl Config {
                 self.hidden
             ));
         }
+        // Sizes before anything is allocated.
+        if self.hidden.len() > policy_runtime::MAX_HIDDEN_LAYERS
+            || self.hidden.iter().any(|&h| h > MAX_HIDDEN_WIDTH)
+        {
+            return bad(format!(
+                "hidden must have at most {} layers of at most {MAX_HIDDEN_WIDTH} neurons, got {:?}",
+                policy_runtime::MAX_HIDDEN_LAYERS,
+                self.hidden
+            ));
+        }
         if self.batch_size == 0 {
             return bad("batch_size must be at least 1".into());
         }
@@ -449,7 +475,20 @@ impl Config {
         self.task()
             .validate()
             .map_err(|e| RacerError::InvalidConfig(e.to_string()))?;
-        self.body().map(|_| ())
+        self.body()?;
+        // The exported policy's metadata must pass the runtime's checks.
+        let md = policy_runtime::Metadata {
+            beta: self.body_beta,
+            rho: self.body_rho,
+            objective: glider_core::Objective::from(self.objective).into(),
+            dt: self.task().dt,
+            substeps: self.substeps,
+            seed: self.seed,
+            training_steps: 0,
+            eval: None,
+        };
+        md.check()
+            .map_err(|e| RacerError::InvalidConfig(format!("substeps = {}: {e}", self.substeps)))
     }
 
     /// The body's parameters.
@@ -1278,53 +1317,39 @@ impl Racer {
         Ok(())
     }
 
-    /// Writes the whole state to `path` (through a temporary file, then a
-    /// rename, so a kill leaves the previous checkpoint intact).
+    /// Writes the whole state to `path`, framed with its length and CRC-32
+    /// ([`crate::checkpoint`]), atomically ([`crate::fsio::write_atomic`]:
+    /// temporary file, fsync, rename), so a kill leaves the previous
+    /// checkpoint intact.
     ///
     /// # Errors
     /// [`RacerError::Io`].
     pub fn save(&self, path: &Path) -> Result<(), RacerError> {
-        let io = |source| RacerError::Io {
-            path: path.display().to_string(),
-            source,
-        };
-        let mut header = CHECKPOINT_MAGIC.to_vec();
-        header.extend_from_slice(&CHECKPOINT_VERSION.to_le_bytes());
-        let bytes = postcard::to_extend(self, header).map_err(|source| RacerError::Codec {
+        let body = postcard::to_stdvec(self).map_err(|source| RacerError::Codec {
             path: path.display().to_string(),
             source,
         })?;
-        let tmp = path.with_extension("tmp");
-        std::fs::write(&tmp, bytes).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
-    }
-
-    /// Reads a state written by [`Racer::save`].
-    ///
-    /// # Errors
-    /// [`RacerError::Io`], [`RacerError::Codec`], or an invalid config.
-    pub fn load(path: &Path) -> Result<Self, RacerError> {
-        let bytes = std::fs::read(path).map_err(|source| RacerError::Io {
-            path: path.display().to_string(),
-            source,
-        })?;
-        let n = CHECKPOINT_MAGIC.len();
-        let version = match bytes.get(..n + 2) {
-            Some(h) if &h[..n] == CHECKPOINT_MAGIC => Some(u16::from_le_bytes([h[n], h[n + 1]])),
-            _ => None,
-        };
-        if version != Some(CHECKPOINT_VERSION) {
-            return Err(RacerError::Version {
-                path: path.display().to_string(),
-                found: version.map_or("no checkpoint header".into(), |v| format!("version {v}")),
-                expected: CHECKPOINT_VERSION,
-            });
-        }
-        let mut r: Racer =
-            postcard::from_bytes(&bytes[n + 2..]).map_err(|source| RacerError::Codec {
+        crate::fsio::write_atomic(path, &crate::checkpoint::frame(&body)).map_err(|source| {
+            RacerError::Io {
                 path: path.display().to_string(),
                 source,
-            })?;
+            }
+        })
+    }
+
+    /// Reads a state written by [`Racer::save`], refusing any damage.
+    ///
+    /// # Errors
+    /// [`RacerError::Input`], [`RacerError::Version`],
+    /// [`RacerError::Corrupt`], [`RacerError::Codec`], or an invalid config.
+    pub fn load(path: &Path) -> Result<Self, RacerError> {
+        let bytes = crate::fsio::read_regular(path, crate::fsio::MAX_CHECKPOINT_BYTES)?;
+        let shown = path.display().to_string();
+        let body = crate::checkpoint::unframe(&shown, &bytes)?;
+        let mut r: Racer = postcard::from_bytes(body).map_err(|source| RacerError::Codec {
+            path: shown.clone(),
+            source,
+        })?;
         r.cfg.validate()?;
         r.memory.reindex();
         Ok(r)

@@ -14,14 +14,11 @@ pub enum SimulateError {
     /// The episode could not start.
     #[error("{0}")]
     Episode(glider_core::EpisodeError),
-    /// The torques file could not be read.
-    #[error("cannot read torques file {path}: {source}")]
-    TorquesIo {
-        /// The file.
-        path: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
+    /// The torques file could not be read (missing, not a regular file,
+    /// larger than [`MAX_TORQUES_BYTES`](crate::fsio::MAX_TORQUES_BYTES),
+    /// not UTF-8).
+    #[error("torques file")]
+    TorquesIo(#[from] crate::fsio::InputError),
     /// A line of the torques file is not a finite number.
     #[error("torques file {path}, line {line}: {text:?} is not a finite number")]
     TorquesParse {
@@ -42,7 +39,7 @@ pub enum SimulateError {
     #[error("torque {0} is not a finite number")]
     NonFiniteTorque(f64),
     /// Writing the CSV failed.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {path}")]
     Output {
         /// The file.
         path: String,
@@ -63,10 +60,7 @@ impl Schedule {
     /// The file cannot be read, a line is not a finite number, or there is no torque.
     pub fn from_file(path: &Path) -> Result<Self, SimulateError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SimulateError::TorquesIo {
-            path: p.clone(),
-            source,
-        })?;
+        let text = crate::fsio::read_text(path, crate::fsio::MAX_TORQUES_BYTES)?;
         let mut v = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let t = line.trim();
@@ -165,7 +159,9 @@ pub fn simulate<R: Real>(spec: &SimSpec) -> Result<SimResult, SimulateError> {
         task.t_max = R::from_f64(1e6);
     }
     task.validate()?;
-    let start = State::at_rest(R::from_f64(spec.x0), R::ZERO, R::from_f64(spec.theta0));
+    // θ0 beyond ±2π is reduced (f32 cannot turn a huge angle).
+    let theta0 = crate::eval::reduce_theta0(spec.theta0);
+    let start = State::at_rest(R::from_f64(spec.x0), R::ZERO, R::from_f64(theta0));
     let mut ep = Episode::new(params, task, start).map_err(SimulateError::Episode)?;
     let mut rows = Vec::new();
     let mut k = 0usize;

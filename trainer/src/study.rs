@@ -15,7 +15,10 @@ use std::path::Path;
 /// Errors while reading a run directory.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    /// A file is missing or unreadable.
+    /// A file is missing, not a regular file, or too large.
+    #[error(transparent)]
+    File(#[from] crate::fsio::InputError),
+    /// A file is unreadable.
     #[error("cannot read {path}: {msg}")]
     Read {
         /// The file.
@@ -142,7 +145,8 @@ fn parse_err(path: &Path, msg: impl Into<String>) -> StudyError {
 
 /// Reads the rows of a CSV as string records keyed by the header.
 fn records(path: &Path, need: &[&str]) -> Result<Vec<Vec<String>>, StudyError> {
-    let mut rdr = csv::Reader::from_path(path).map_err(|e| read_err(path, e))?;
+    let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
+    let mut rdr = csv::Reader::from_reader(file);
     let header = rdr.headers().map_err(|e| read_err(path, e))?.clone();
     let mut idx = Vec::new();
     for n in need {
@@ -253,7 +257,7 @@ pub fn summarize(
     block: u64,
 ) -> Result<RunSummary, StudyError> {
     let cfg_path = dir.join("config.toml");
-    let text = std::fs::read_to_string(&cfg_path).map_err(|e| read_err(&cfg_path, e))?;
+    let text = crate::fsio::read_text(&cfg_path, crate::fsio::MAX_CONFIG_BYTES)?;
     let cfg: Config = toml::from_str(&text).map_err(|e| parse_err(&cfg_path, e.to_string()))?;
     let figure = figure(cfg.objective);
     let evals = read_evals(&dir.join("evals.csv"))?;

@@ -9,19 +9,27 @@
 //! starts at rest at the origin; each control interval holds
 //! τ = `Controller::torque(state)` = tanhf(policy mean).
 //!
+//! A state the controller refuses (a NaN, infinite or beyond ±10⁶
+//! component: `policy_runtime::StateError`) never reaches the actuator as a
+//! NaN: the interval holds the last torque (0 before the first) and prints
+//! `HOLD`; after [`MAX_HELD`] refusals in a row the flight fails safe —
+//! zero torque is commanded and the image exits with code 4.
+//!
 //! Output, one record a line (hex = `f32::to_bits`, 8 digits):
 //!
 //! ```text
 //! BOOT glider-firmware
 //! POLICY <shape> <activation> <n> bytes <n> macs <name>
 //! TAU <k> <tau>
+//! HOLD <k> <tau held> <why>        (only for a refused state)
 //! LAND <outcome> <steps> <x> <y> <theta> <u> <v> <w> <T> <E>
 //! STACK <peak stack bytes>
 //! DONE
 //! ```
 //!
 //! Exit codes (semihosting `SYS_EXIT_EXTENDED`): 0 success, 2 policy file
-//! rejected, 3 body/task of the policy rejected by glider-core, 101 panic,
+//! rejected, 3 body/task of the policy rejected by glider-core, 4 the
+//! controller refused [`MAX_HELD`] states in a row (fail safe), 101 panic,
 //! 102 HardFault.
 #![no_std]
 #![no_main]
@@ -44,6 +52,13 @@ const EXIT_POLICY: u32 = 2;
 /// Exit code when glider-core refuses the policy's body or task.
 #[cfg(not(feature = "measure"))]
 const EXIT_EPISODE: u32 = 3;
+/// Exit code when the controller refused [`MAX_HELD`] states in a row.
+#[cfg(not(feature = "measure"))]
+const EXIT_STATE: u32 = 4;
+/// Consecutive refused states (intervals flown on a held torque) before the
+/// flight fails safe.
+#[cfg(not(feature = "measure"))]
+const MAX_HELD: u32 = 4;
 
 #[entry]
 fn main() -> ! {
@@ -83,9 +98,31 @@ fn fly(ctl: &FlightController<'_>) -> ! {
         Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy task: {e}")),
     };
     let mut k = 0u32;
+    let mut last = 0.0f32;
+    let mut held = 0u32;
     while ep.outcome().is_none() {
-        let tau = ctl.torque(ep.state());
-        out::line(format_args!("TAU {k} {:08x}", tau.to_bits()));
+        let tau = match ctl.torque(ep.state()) {
+            Ok(tau) => {
+                held = 0;
+                last = tau;
+                out::line(format_args!("TAU {k} {:08x}", tau.to_bits()));
+                tau
+            }
+            Err(e) => {
+                held += 1;
+                if held >= MAX_HELD {
+                    // Fail safe: command zero torque and stop flying.
+                    out::fail(
+                        EXIT_STATE,
+                        format_args!(
+                            "ERROR step {k}: {held} states refused in a row ({e}); torque 0"
+                        ),
+                    );
+                }
+                out::line(format_args!("HOLD {k} {:08x} {e}", last.to_bits()));
+                last
+            }
+        };
         if let Err(e) = ep.step_torque(tau) {
             out::fail(EXIT_EPISODE, format_args!("ERROR step {k}: {e}"));
         }
@@ -168,7 +205,8 @@ mod measure {
         // forward pass, tanhf).
         marker_start();
         let st = black_box(s);
-        let tau = black_box(ctl.torque(&st));
+        // A refused state would be held; the measured one is in range.
+        let tau = black_box(ctl.torque(&st).unwrap_or(0.0));
         marker_end();
         out::line(format_args!(
             "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",

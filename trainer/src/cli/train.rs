@@ -6,10 +6,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::fs::{File, OpenOptions};
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use trainer::eval::{actor_spec, encode_spec, fly, Flight, Precision};
+use trainer::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES, MAX_CSV_BYTES};
 use trainer::racer::{Config, EpisodeSummary, ObjectiveName, Racer, RacerError};
 
 /// Default training budget in environment steps: about what the 2-core
@@ -93,8 +94,7 @@ const EPISODE_HEADER: &str = "episode,env_steps,x_T,theta_T,T,E,return,outcome";
 const EVAL_HEADER: &str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E";
 
 fn read_config(path: &Path) -> Result<Config> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text(path, MAX_CONFIG_BYTES)?;
     toml::from_str(&text).with_context(|| format!("config {}", path.display()))
 }
 
@@ -114,42 +114,46 @@ fn score(f: &Flight, energy: bool) -> (u8, f64) {
     }
 }
 
-/// Keeps the first `keep` data lines of a CSV (drops what a killed run
-/// wrote after its last checkpoint), or creates it with `header`.
+/// Keeps the header and the data lines of episodes up to `keep` of a CSV
+/// (drops what a killed run wrote after its last checkpoint, including a
+/// line cut short by the kill), or creates it with `header`. The kept lines
+/// replace the file atomically (never truncated in place), so a kill here
+/// leaves the old file, which the next resume filters again.
 fn open_csv(path: &Path, header: &str, keep: Option<u64>) -> Result<BufWriter<File>> {
     let ctx = || format!("{}", path.display());
+    let mut text = format!("{header}\n");
     if let Some(keep) = keep {
-        let f = File::open(path).with_context(ctx)?;
-        let mut kept = Vec::new();
-        for (i, line) in BufReader::new(f).lines().enumerate() {
-            let line = line.with_context(ctx)?;
-            if i == 0 || keep_line(&line, keep) {
-                kept.push(line);
-            }
+        let old = read_text(path, MAX_CSV_BYTES)?;
+        let mut lines = old.split_inclusive('\n');
+        if lines.next().map(str::trim_end) != Some(header) {
+            bail!(
+                "{} does not start with the header {header:?}",
+                path.display()
+            );
         }
-        let mut w = BufWriter::new(File::create(path).with_context(ctx)?);
-        for l in kept {
-            writeln!(w, "{l}").with_context(ctx)?;
+        let fields = header.split(',').count();
+        for line in lines.take_while(|l| keep_line(l, keep, fields)) {
+            text.push_str(line);
         }
-        w.flush().with_context(ctx)?;
-        let f = OpenOptions::new()
-            .append(true)
-            .open(path)
-            .with_context(ctx)?;
-        Ok(BufWriter::new(f))
-    } else {
-        let mut w = BufWriter::new(File::create(path).with_context(ctx)?);
-        writeln!(w, "{header}").with_context(ctx)?;
-        Ok(w)
     }
+    write_atomic(path, text.as_bytes()).with_context(ctx)?;
+    let f = OpenOptions::new()
+        .append(true)
+        .open(path)
+        .with_context(ctx)?;
+    Ok(BufWriter::new(f))
 }
 
-/// A data line whose first field (the episode) is at most `keep`.
-fn keep_line(line: &str, keep: u64) -> bool {
-    line.split(',')
-        .next()
-        .and_then(|e| e.parse::<u64>().ok())
-        .is_some_and(|e| e <= keep)
+/// A whole data line (newline-terminated, `fields` fields) whose first field
+/// (the episode) is at most `keep`.
+fn keep_line(line: &str, keep: u64, fields: usize) -> bool {
+    line.ends_with('\n')
+        && line.trim_end().split(',').count() == fields
+        && line
+            .split(',')
+            .next()
+            .and_then(|e| e.parse::<u64>().ok())
+            .is_some_and(|e| e <= keep)
 }
 
 fn episode_row(s: &EpisodeSummary) -> String {
@@ -174,7 +178,8 @@ fn evaluate(racer: &Racer, name: &str, precision: Precision) -> Result<Flight> {
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
     let text = serde_json::to_string_pretty(v)?;
-    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+    write_atomic(path, (text + "\n").as_bytes())
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// The JSON written beside the policy file.
@@ -196,11 +201,22 @@ struct Report<'a> {
 /// # Errors
 /// Invalid settings, I/O, a diverged run.
 pub fn run(a: TrainArgs) -> Result<()> {
+    // Argument checks first: nothing is created for a refused command.
+    if a.steps == Some(0) {
+        bail!("--steps must be at least 1");
+    }
+    if a.minutes.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
+        bail!("--minutes must be finite and positive");
+    }
+    if a.eval_every == 0 {
+        bail!("--eval-every must be at least 1");
+    }
     let (mut racer, run_dir, mut info, resumed) = if let Some(dir) = &a.resume {
         let racer = Racer::load(&dir.join("checkpoint.bin"))?;
-        let text = std::fs::read_to_string(dir.join("run.json"))
-            .with_context(|| format!("reading {}", dir.join("run.json").display()))?;
-        let mut info: RunInfo = serde_json::from_str(&text)?;
+        let run_json = dir.join("run.json");
+        let text = read_text(&run_json, MAX_CONFIG_BYTES)?;
+        let mut info: RunInfo = serde_json::from_str(&text)
+            .with_context(|| format!("{} does not parse", run_json.display()))?;
         if let Some(s) = a.steps {
             info.steps = s;
         }
@@ -218,6 +234,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
                 );
             }
         }
+        check_writable(&info.out).map_err(anyhow::Error::msg)?;
         (racer, dir.clone(), info, true)
     } else {
         let mut cfg = match &a.config {
@@ -244,9 +261,6 @@ pub fn run(a: TrainArgs) -> Result<()> {
         cfg.gamma = Some(cfg.gamma());
         cfg.memory_size = Some(cfg.memory_size());
         cfg.validate()?;
-        if a.eval_every == 0 {
-            bail!("--eval-every must be at least 1");
-        }
         let out = a.out.clone().unwrap_or_else(|| {
             PathBuf::from(format!(
                 "policies/{}-b{}-r{}.policy",
@@ -266,9 +280,12 @@ pub fn run(a: TrainArgs) -> Result<()> {
             .run_dir
             .clone()
             .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-s{}", cfg.seed)));
+        check_writable(&out).map_err(anyhow::Error::msg)?;
         std::fs::create_dir_all(&run_dir)
             .with_context(|| format!("creating {}", run_dir.display()))?;
-        std::fs::write(run_dir.join("config.toml"), toml::to_string(&cfg)?)?;
+        let config_toml = run_dir.join("config.toml");
+        write_atomic(&config_toml, toml::to_string(&cfg)?.as_bytes())
+            .with_context(|| format!("writing {}", config_toml.display()))?;
         let info = RunInfo {
             out,
             steps: a.steps.unwrap_or(DEFAULT_STEPS),
@@ -279,9 +296,6 @@ pub fn run(a: TrainArgs) -> Result<()> {
         };
         (Racer::new(cfg)?, run_dir, info, false)
     };
-    if info.steps == 0 {
-        bail!("--steps must be at least 1");
-    }
     let name = info
         .out
         .file_stem()
@@ -309,16 +323,16 @@ pub fn run(a: TrainArgs) -> Result<()> {
                 ep: &mut BufWriter<File>,
                 ev: &mut BufWriter<File>|
      -> Result<()> {
-        ep.flush()?;
-        ev.flush()?;
+        // The rows up to this checkpoint reach the disk before it does.
+        for w in [ep, ev] {
+            w.flush()?;
+            w.get_ref().sync_data()?;
+        }
         info.wall_s = wall0 + start.elapsed().as_secs_f64();
         racer.save(&ckpt)?;
         write_json(&run_dir.join("run.json"), info)
     };
     let deadline = a.minutes.map(|m| m * 60.0);
-    if deadline.is_some_and(|d| !d.is_finite() || d <= 0.0) {
-        bail!("--minutes must be positive");
-    }
     while racer.env_steps < info.steps {
         if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
             break;
@@ -417,7 +431,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if let Some(parent) = info.out.parent() {
         std::fs::create_dir_all(parent)?;
     }
-    std::fs::write(&info.out, bytes.as_bytes())
+    write_atomic(&info.out, bytes.as_bytes())
         .with_context(|| format!("writing {}", info.out.display()))?;
     let report = Report {
         policy: info.out.display().to_string(),

@@ -30,7 +30,7 @@ pub extern "C" fn _start() -> ! {
                 v: s[4],
                 w: s[5],
             };
-            addr_of_mut!(TORQUE).write_volatile(ctl.torque(&state));
+            addr_of_mut!(TORQUE).write_volatile(ctl.torque(&state).unwrap_or(0.0));
         }
     }
 }

@@ -1,0 +1,225 @@
+//! Reading and writing files safely: inputs must be regular files under a
+//! size limit (so `/dev/zero` or a FIFO cannot hang a command or exhaust
+//! memory), and outputs are written atomically (a temporary file beside the
+//! target, flushed to disk, then renamed over it), so a kill at any moment
+//! leaves either the old file or the new one, never a partial one.
+
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+/// Size limit of a policy file (`glider eval --policy`): 64 MiB.
+pub const MAX_POLICY_BYTES: u64 = 64 << 20;
+/// Size limit of a torques file (`glider simulate --torques`): 64 MiB.
+pub const MAX_TORQUES_BYTES: u64 = 64 << 20;
+/// Size limit of a training config (`--config`) and of `run.json`: 1 MiB.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+/// Size limit of a CSV read by `glider plot` and `glider study`, and of a
+/// run's `episodes.csv`/`evals.csv` on resume: 1 GiB.
+pub const MAX_CSV_BYTES: u64 = 1 << 30;
+/// Size limit of a checkpoint: 16 GiB.
+pub const MAX_CHECKPOINT_BYTES: u64 = 16 << 30;
+
+/// Why an input file was not read.
+#[derive(Debug, thiserror::Error)]
+pub enum InputError {
+    /// The OS refused (missing file, permissions, ...). The OS error is
+    /// part of the message (not a separate `source`, so that an error chain
+    /// does not print it twice).
+    #[error("cannot read {path}: {cause}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        cause: std::io::Error,
+    },
+    /// A directory, device, FIFO or socket.
+    #[error("{path} is not a regular file")]
+    NotAFile {
+        /// The file.
+        path: String,
+    },
+    /// Larger than the command's limit.
+    #[error("{path} is larger than the {limit}-byte limit for this input")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// The limit in bytes.
+        limit: u64,
+    },
+    /// A text input that is not UTF-8.
+    #[error("{path} is not UTF-8 text")]
+    NotText {
+        /// The file.
+        path: String,
+    },
+}
+
+/// Opens `path` for reading if it is a regular file of at most `limit`
+/// bytes (checked before any byte is read; a FIFO is never opened).
+///
+/// # Errors
+/// [`InputError`].
+pub fn open_regular(path: &Path, limit: u64) -> Result<File, InputError> {
+    let p = || path.display().to_string();
+    let io = |cause| InputError::Io { path: p(), cause };
+    let meta = std::fs::metadata(path).map_err(io)?;
+    if !meta.is_file() {
+        return Err(InputError::NotAFile { path: p() });
+    }
+    if meta.len() > limit {
+        return Err(InputError::TooLarge { path: p(), limit });
+    }
+    File::open(path).map_err(io)
+}
+
+/// Reads a regular file of at most `limit` bytes (see [`open_regular`]);
+/// a file that grows past the limit while being read is refused too.
+///
+/// # Errors
+/// [`InputError`].
+pub fn read_regular(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
+    let f = open_regular(path, limit)?;
+    let mut bytes = Vec::new();
+    f.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|cause| InputError::Io {
+            path: path.display().to_string(),
+            cause,
+        })?;
+    if bytes.len() as u64 > limit {
+        return Err(InputError::TooLarge {
+            path: path.display().to_string(),
+            limit,
+        });
+    }
+    Ok(bytes)
+}
+
+/// [`read_regular`] for UTF-8 text.
+///
+/// # Errors
+/// [`InputError`].
+pub fn read_text(path: &Path, limit: u64) -> Result<String, InputError> {
+    String::from_utf8(read_regular(path, limit)?).map_err(|_| InputError::NotText {
+        path: path.display().to_string(),
+    })
+}
+
+/// The temporary file [`write_atomic`] writes before renaming it to `path`:
+/// `.NAME.tmp` in the same directory (so the rename stays on one file
+/// system).
+pub fn temp_path(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    path.with_file_name(format!(".{name}.tmp"))
+}
+
+/// Writes `bytes` to `path` atomically: to [`temp_path`], `fsync`, rename
+/// over `path`, then `fsync` of the directory (on Unix), so that after a
+/// kill or a crash `path` holds either its old or its new contents. The
+/// temporary file is removed if anything fails.
+///
+/// # Errors
+/// The I/O error.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = temp_path(path);
+    let res = (|| {
+        let mut f = OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)?;
+        sync_dir(path);
+        Ok(())
+    })();
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}
+
+/// Flushes the directory entry of `path` to disk (best effort: not every
+/// platform can open a directory).
+pub fn sync_dir(path: &Path) {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// Checks, before any work, that `path` can be written: its directory
+/// exists (or can be created) and accepts a new file, and `path` itself is
+/// not a directory. Leaves nothing behind that was not there (a directory
+/// it had to create is removed again).
+///
+/// # Errors
+/// A message naming `path` and the cause.
+pub fn check_writable(path: &Path) -> Result<(), String> {
+    let shown = path.display();
+    if path.is_dir() {
+        return Err(format!("{shown} is a directory"));
+    }
+    let parent = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    // The highest missing ancestor, to remove again after the probe.
+    let mut created = None;
+    if !parent.exists() {
+        let mut top = parent.clone();
+        while let Some(up) = top.parent() {
+            if up.as_os_str().is_empty() || up.exists() {
+                break;
+            }
+            top = up.to_path_buf();
+        }
+        std::fs::create_dir_all(&parent).map_err(|e| format!("cannot create {shown}: {e}"))?;
+        created = Some(top);
+    }
+    let probe = temp_path(path);
+    let res = OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map(drop);
+    let _ = std::fs::remove_file(&probe);
+    if let Some(top) = created {
+        let _ = std::fs::remove_dir_all(top);
+    }
+    res.map_err(|e| format!("cannot write {shown}: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_and_fifos_are_refused_without_reading() {
+        let e = read_regular(Path::new("/dev/zero"), 1 << 20).unwrap_err();
+        assert!(matches!(e, InputError::NotAFile { .. }), "{e}");
+        let dir = std::env::temp_dir().join(format!("glider-fsio-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let big = dir.join("big");
+        std::fs::write(&big, vec![0u8; 100]).unwrap();
+        let e = read_regular(&big, 99).unwrap_err();
+        assert!(matches!(e, InputError::TooLarge { limit: 99, .. }), "{e}");
+        assert_eq!(read_regular(&big, 100).unwrap().len(), 100);
+        write_atomic(&big, b"new").unwrap();
+        assert_eq!(std::fs::read(&big).unwrap(), b"new");
+        assert!(!temp_path(&big).exists());
+        assert!(check_writable(&dir).is_err());
+        assert!(check_writable(&dir.join("a/b/c.policy")).is_ok());
+        assert!(!dir.join("a").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
