@@ -56,6 +56,17 @@ fn trajectory_and_learning_curve_svgs() {
     ));
     assert!(matches!(
         trajectory_svg(&d.join("none.csv"), &svg, "x"),
-        Err(PlotError::Input { .. })
+        Err(PlotError::File(_))
+    ));
+    // Issue 18: an all-NaN column and a device are refused (main drew an
+    // empty figure, and hung on /dev/zero).
+    std::fs::write(d.join("nan.csv"), "episode,x_T\n1,NaN\n2,nan\n").unwrap();
+    match learning_curve_svg(&d.join("nan.csv"), &curve, "c", 10) {
+        Err(PlotError::NoFiniteValue { column, .. }) => assert_eq!(column, "x_T"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        trajectory_svg(std::path::Path::new("/dev/zero"), &svg, "x"),
+        Err(PlotError::File(_))
     ));
 }
