@@ -329,8 +329,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
             w.get_ref().sync_data()?;
         }
         info.wall_s = wall0 + start.elapsed().as_secs_f64();
+        // run.json before the checkpoint: after a kill between the two, the
+        // resumed run replays the episodes since the older checkpoint and
+        // finds the same evaluations, none better (strictly) than the best
+        // already recorded, so the result is the uninterrupted one's.
+        write_json(&run_dir.join("run.json"), info)?;
         racer.save(&ckpt)?;
-        write_json(&run_dir.join("run.json"), info)
+        Ok(())
     };
     let deadline = a.minutes.map(|m| m * 60.0);
     while racer.env_steps < info.steps {

@@ -1,0 +1,190 @@
+//! Issue 18: a training run killed (SIGKILL) at random times and right at
+//! its run-directory writes, then resumed, ends with exactly the bits of the
+//! uninterrupted run: the policy file, `episodes.csv` and `evals.csv` (its
+//! wall-clock column aside).
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime};
+
+const CONFIG: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 1\nthreads = 1\n";
+const STEPS: &str = "20000";
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("glider-kill-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+/// `glider train` of the run in `dir` (fresh, or resumed from its
+/// checkpoint).
+fn train(cfg: &Path, dir: &Path) -> Child {
+    let out = s(&dir.join("p.policy"));
+    let mut c = Command::new(env!("CARGO_BIN_EXE_glider"));
+    if dir.join("checkpoint.bin").exists() {
+        c.args(["train", "--resume", &s(dir), "--steps", STEPS, "--out", &out]);
+    } else {
+        c.args([
+            "train",
+            "--config",
+            &s(cfg),
+            "--steps",
+            STEPS,
+            "--run-dir",
+            &s(dir),
+            "--out",
+            &out,
+        ]);
+    }
+    c.stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn glider")
+}
+
+/// A temporary file of an atomic write begun since `since`, if one exists
+/// in `dir` (one left by an earlier kill does not count).
+fn writing(dir: &Path, since: SystemTime) -> Option<String> {
+    std::fs::read_dir(dir).ok()?.flatten().find_map(|e| {
+        let n = e.file_name().to_string_lossy().into_owned();
+        let fresh = mtime(&e.path()).is_some_and(|t| t >= since);
+        (n.ends_with(".tmp") && fresh).then_some(n)
+    })
+}
+
+fn mtime(p: &Path) -> Option<SystemTime> {
+    std::fs::metadata(p).and_then(|m| m.modified()).ok()
+}
+
+/// Deterministic pseudo-random numbers (SplitMix64).
+struct Rng(u64);
+impl Rng {
+    fn below(&mut self, n: u64) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        (z ^ (z >> 31)) % n
+    }
+}
+
+/// evals.csv without its wall-clock column (index 3).
+fn evals_without_wall(p: &Path) -> String {
+    std::fs::read_to_string(p)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(3);
+            f.join(",") + "\n"
+        })
+        .collect()
+}
+
+#[test]
+fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
+    let d = tmp("main");
+    let cfg = d.join("k.toml");
+    std::fs::write(&cfg, CONFIG).unwrap();
+    let whole = d.join("whole");
+    let o = train(&cfg, &whole).wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    let run = d.join("killed");
+    std::fs::create_dir_all(&run).unwrap();
+    let mut rng = Rng(0x18);
+    let start = Instant::now();
+    let (mut kills, mut at_write, mut after_ckpt, mut random) = (0, 0, 0, 0);
+    let mut finished = false;
+    let mut seen_writes = std::collections::BTreeSet::new();
+    for attempt in 0..40 {
+        let since = SystemTime::now();
+        let mut child = train(&cfg, &run);
+        let began = Instant::now();
+        let ckpt = run.join("checkpoint.bin");
+        let ckpt0 = mtime(&ckpt);
+        let mode = attempt % 3;
+        // Mode 0: at a random time; 1: while a temporary file of an atomic
+        // write exists (the write in progress or between fsync and rename);
+        // 2: right after a new checkpoint appeared (before the next write).
+        let delay = Duration::from_millis(rng.below(1500));
+        let skip = rng.below(3);
+        let mut sightings = 0;
+        let killed = loop {
+            if child.try_wait().unwrap().is_some() {
+                break false;
+            }
+            let fire = match mode {
+                0 => began.elapsed() >= delay,
+                1 => match writing(&run, since) {
+                    Some(n) => {
+                        sightings += 1;
+                        let go = sightings > skip;
+                        if go {
+                            seen_writes.insert(n);
+                        }
+                        go
+                    }
+                    None => false,
+                },
+                _ => mtime(&ckpt) != ckpt0 && mtime(&ckpt).is_some(),
+            };
+            if fire || began.elapsed() > Duration::from_secs(10) {
+                child.kill().unwrap();
+                break true;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        };
+        let o = child.wait_with_output().unwrap();
+        if killed {
+            kills += 1;
+            match mode {
+                0 => random += 1,
+                1 => at_write += 1,
+                _ => after_ckpt += 1,
+            }
+        } else {
+            assert!(
+                o.status.success(),
+                "attempt {attempt}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+            finished = true;
+            break;
+        }
+        if kills >= 24 || start.elapsed() > Duration::from_secs(40) {
+            break;
+        }
+    }
+    if !finished {
+        let o = train(&cfg, &run).wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    eprintln!(
+        "{kills} kills ({random} at random times, {at_write} during atomic writes of {seen_writes:?}, \
+         {after_ckpt} right after a checkpoint) in {:.1} s",
+        start.elapsed().as_secs_f64()
+    );
+    assert!(kills >= 10, "only {kills} kills");
+    assert!(at_write >= 3 && after_ckpt >= 3);
+
+    let a = std::fs::read(whole.join("p.policy")).unwrap();
+    let b = std::fs::read(run.join("p.policy")).unwrap();
+    assert!(a == b, "the killed-and-resumed policy differs from the uninterrupted one");
+    assert_eq!(
+        std::fs::read_to_string(whole.join("episodes.csv")).unwrap(),
+        std::fs::read_to_string(run.join("episodes.csv")).unwrap(),
+        "episodes.csv differs"
+    );
+    assert_eq!(
+        evals_without_wall(&whole.join("evals.csv")),
+        evals_without_wall(&run.join("evals.csv")),
+        "evals.csv differs"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}
