@@ -119,7 +119,8 @@ fn a_relu_network_that_can_overflow_is_refused() {
 #[test]
 fn metadata_outside_physical_bounds_is_refused() {
     let base = glider_spec(Activation::Softsign, &[8, 8]);
-    let cases: Vec<(fn(&mut Metadata), DecodeError)> = vec![
+    type Edit = fn(&mut Metadata);
+    let cases: Vec<(Edit, DecodeError)> = vec![
         (|m| m.beta = 0.0, DecodeError::InvalidBeta),
         (|m| m.beta = 1.5, DecodeError::InvalidBeta),
         (|m| m.beta = f64::NAN, DecodeError::InvalidBeta),

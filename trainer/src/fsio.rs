@@ -55,6 +55,21 @@ pub enum InputError {
     },
 }
 
+impl InputError {
+    /// What went wrong, without the file's name (for a message that names
+    /// the file in its own words).
+    pub fn reason(&self) -> String {
+        match self {
+            InputError::Io { cause, .. } => cause.to_string(),
+            InputError::NotAFile { .. } => "not a regular file".into(),
+            InputError::TooLarge { limit, .. } => {
+                format!("larger than the {limit}-byte limit for this input")
+            }
+            InputError::NotText { .. } => "not UTF-8 text".into(),
+        }
+    }
+}
+
 /// Opens `path` for reading if it is a regular file of at most `limit`
 /// bytes (checked before any byte is read; a FIFO is never opened).
 ///

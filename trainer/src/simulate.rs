@@ -17,8 +17,13 @@ pub enum SimulateError {
     /// The torques file could not be read (missing, not a regular file,
     /// larger than [`MAX_TORQUES_BYTES`](crate::fsio::MAX_TORQUES_BYTES),
     /// not UTF-8).
-    #[error("torques file")]
-    TorquesIo(#[from] crate::fsio::InputError),
+    #[error("cannot read torques file {path}: {reason}")]
+    TorquesIo {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
     /// A line of the torques file is not a finite number.
     #[error("torques file {path}, line {line}: {text:?} is not a finite number")]
     TorquesParse {
@@ -60,7 +65,12 @@ impl Schedule {
     /// The file cannot be read, a line is not a finite number, or there is no torque.
     pub fn from_file(path: &Path) -> Result<Self, SimulateError> {
         let p = path.display().to_string();
-        let text = crate::fsio::read_text(path, crate::fsio::MAX_TORQUES_BYTES)?;
+        let text = crate::fsio::read_text(path, crate::fsio::MAX_TORQUES_BYTES).map_err(|e| {
+            SimulateError::TorquesIo {
+                path: p.clone(),
+                reason: e.reason(),
+            }
+        })?;
         let mut v = Vec::new();
         for (i, line) in text.lines().enumerate() {
             let t = line.trim();

@@ -7,7 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
 
 const CONFIG: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 1\nthreads = 1\n";
-const STEPS: &str = "20000";
+const STEPS: &str = "80000";
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-kill-{}-{name}", std::process::id()));
@@ -26,7 +26,15 @@ fn train(cfg: &Path, dir: &Path) -> Child {
     let out = s(&dir.join("p.policy"));
     let mut c = Command::new(env!("CARGO_BIN_EXE_glider"));
     if dir.join("checkpoint.bin").exists() {
-        c.args(["train", "--resume", &s(dir), "--steps", STEPS, "--out", &out]);
+        c.args([
+            "train",
+            "--resume",
+            &s(dir),
+            "--steps",
+            STEPS,
+            "--out",
+            &out,
+        ]);
     } else {
         c.args([
             "train",
@@ -47,14 +55,20 @@ fn train(cfg: &Path, dir: &Path) -> Child {
         .expect("spawn glider")
 }
 
-/// A temporary file of an atomic write begun since `since`, if one exists
-/// in `dir` (one left by an earlier kill does not count).
-fn writing(dir: &Path, since: SystemTime) -> Option<String> {
-    std::fs::read_dir(dir).ok()?.flatten().find_map(|e| {
-        let n = e.file_name().to_string_lossy().into_owned();
-        let fresh = mtime(&e.path()).is_some_and(|t| t >= since);
-        (n.ends_with(".tmp") && fresh).then_some(n)
-    })
+/// The temporary files of the atomic writes of a run directory.
+const TEMPS: [&str; 5] = [
+    ".checkpoint.bin.tmp",
+    ".run.json.tmp",
+    ".episodes.csv.tmp",
+    ".evals.csv.tmp",
+    ".p.policy.tmp",
+];
+
+/// Whether the atomic write through temporary file `name` is in progress
+/// in `dir`, begun since `since` (one left by an earlier kill does not
+/// count).
+fn writing(dir: &Path, name: &str, since: SystemTime) -> bool {
+    mtime(&dir.join(name)).is_some_and(|t| t >= since)
 }
 
 fn mtime(p: &Path) -> Option<SystemTime> {
@@ -102,7 +116,7 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
     let (mut kills, mut at_write, mut after_ckpt, mut random) = (0, 0, 0, 0);
     let mut finished = false;
     let mut seen_writes = std::collections::BTreeSet::new();
-    for attempt in 0..40 {
+    for attempt in 0..60 {
         let since = SystemTime::now();
         let mut child = train(&cfg, &run);
         let began = Instant::now();
@@ -112,26 +126,29 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
         // Mode 0: at a random time; 1: while a temporary file of an atomic
         // write exists (the write in progress or between fsync and rename);
         // 2: right after a new checkpoint appeared (before the next write).
-        let delay = Duration::from_millis(rng.below(1500));
+        let delay = Duration::from_millis(rng.below(400));
+        let target = TEMPS[(attempt / 3) % TEMPS.len()];
         let skip = rng.below(3);
         let mut sightings = 0;
+        let mut at_target = false;
         let killed = loop {
             if child.try_wait().unwrap().is_some() {
                 break false;
             }
             let fire = match mode {
                 0 => began.elapsed() >= delay,
-                1 => match writing(&run, since) {
-                    Some(n) => {
-                        sightings += 1;
-                        let go = sightings > skip;
-                        if go {
-                            seen_writes.insert(n);
-                        }
-                        go
+                1 if writing(&run, target, since) => {
+                    // The k-th poll that sees it (a little later each time).
+                    sightings += 1;
+                    let go = sightings > skip;
+                    if go {
+                        seen_writes.insert(target);
+                        at_target = true;
                     }
-                    None => false,
-                },
+                    go
+                }
+                // Not seen in time: a kill at a random time instead.
+                1 => began.elapsed() >= Duration::from_millis(800),
                 _ => mtime(&ckpt) != ckpt0 && mtime(&ckpt).is_some(),
             };
             if fire || began.elapsed() > Duration::from_secs(10) {
@@ -144,8 +161,8 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
         if killed {
             kills += 1;
             match mode {
-                0 => random += 1,
-                1 => at_write += 1,
+                1 if at_target => at_write += 1,
+                0 | 1 => random += 1,
                 _ => after_ckpt += 1,
             }
         } else {
@@ -157,7 +174,7 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
             finished = true;
             break;
         }
-        if kills >= 24 || start.elapsed() > Duration::from_secs(40) {
+        if kills >= 30 || start.elapsed() > Duration::from_secs(40) {
             break;
         }
     }
@@ -172,10 +189,17 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
     );
     assert!(kills >= 10, "only {kills} kills");
     assert!(at_write >= 3 && after_ckpt >= 3);
+    assert!(
+        seen_writes.len() >= 3,
+        "kills during writes of {seen_writes:?} only"
+    );
 
     let a = std::fs::read(whole.join("p.policy")).unwrap();
     let b = std::fs::read(run.join("p.policy")).unwrap();
-    assert!(a == b, "the killed-and-resumed policy differs from the uninterrupted one");
+    assert!(
+        a == b,
+        "the killed-and-resumed policy differs from the uninterrupted one"
+    );
     assert_eq!(
         std::fs::read_to_string(whole.join("episodes.csv")).unwrap(),
         std::fs::read_to_string(run.join("episodes.csv")).unwrap(),

@@ -96,7 +96,7 @@ fn checkpoints_refuse_other_versions_and_corruption() {
     for (name, bytes, want) in [
         ("bumped", bumped, bumped_msg.as_str()),
         ("headless", headless, "no checkpoint header"),
-        ("cut", cut, "does not decode"),
+        ("cut", cut, "truncated or appended"),
     ] {
         let p = dir.join(name);
         std::fs::write(&p, bytes).unwrap();
