@@ -8,8 +8,8 @@
 
 use host_tests::{
     build_firmware, default_policy_path, firmware_target_dir, flight_differences,
-    host_policy_flight, parse_flight, qemu_required, run_qemu, test_policy_bytes, Board, RunOutput,
-    CORTEX_M4, CORTEX_M7,
+    host_policy_flight, parse_flight, qemu_required, run_qemu, test_policy_bytes, test_policy_spec,
+    Board, RunOutput, CORTEX_M4, CORTEX_M7,
 };
 use std::path::Path;
 use std::time::Duration;
@@ -145,6 +145,67 @@ fn corrupt_policy_is_rejected_at_boot() {
         &good[..good.len() - 1000],
         "policy file is truncated",
     );
+}
+
+#[test]
+fn policy_with_nonsense_values_is_rejected_at_boot() {
+    if !qemu_required("policy_with_nonsense_values_is_rejected_at_boot") {
+        return;
+    }
+    // A valid CRC, but a zero standardisation scale (the input would be
+    // ignored) and, separately, a control interval of 1e-9 (a flight
+    // without end): refused by the value checks, never flown.
+    let mut zero_scale = test_policy_spec();
+    zero_scale.scale[2] = 0.0;
+    expect_rejected(
+        "value-zero-scale",
+        &policy_runtime::encode(&zero_scale).unwrap(),
+        "standardisation scale 2 of the policy is not a positive normal f32",
+    );
+    let mut tiny_dt = test_policy_spec();
+    tiny_dt.metadata.dt = 1e-9;
+    expect_rejected(
+        "value-tiny-dt",
+        &policy_runtime::encode(&tiny_dt).unwrap(),
+        "policy metadata: dt is not in",
+    );
+}
+
+#[test]
+fn a_refused_state_holds_the_last_torque_then_fails_safe() {
+    if !qemu_required("a_refused_state_holds_the_last_torque_then_fails_safe") {
+        return;
+    }
+    let feature = "selftest-bad-state";
+    let elf = build_firmware(feature, None, &[feature]).unwrap_or_else(|e| panic!("{e}"));
+    let run = run(&elf, CORTEX_M4);
+    let out = &run.stdout;
+    let tau = |k: u32| -> String {
+        let p = format!("TAU {k} ");
+        out.lines()
+            .find_map(|l| l.strip_prefix(&p))
+            .unwrap_or_else(|| panic!("no TAU {k} in:\n{out}"))
+            .to_string()
+    };
+    // Intervals 10 and 11 hold the torque of interval 9; 12 flies again.
+    let held = tau(9);
+    for k in [10, 11] {
+        assert!(
+            out.lines()
+                .any(|l| l.starts_with(&format!("HOLD {k} {held} "))),
+            "HOLD {k} {held}:\n{out}"
+        );
+        assert!(!out.contains(&format!("TAU {k} ")), "{out}");
+    }
+    tau(12);
+    // Four refusals in a row (20–23): zero torque, exit 4, no landing.
+    assert_eq!(run.code, Some(4), "stdout:\n{out}");
+    assert!(
+        out.contains("ERROR step 23: 4 states refused in a row"),
+        "{out}"
+    );
+    assert!(!out.contains("LAND"), "{out}");
+    assert!(!out.contains("NaN") && !out.contains("7fc00000"), "{out}");
 }
 
 fn expect_failure(feature: &str, code: i32, message: &str) {

@@ -8,8 +8,10 @@
 //! `cargo run --release -p policy-runtime --example fuzz_values -- [N] [SEED]`
 //! (default 10⁶ inputs, seed 1; `scripts/fuzz-policy.sh`). Prints the count,
 //! panics, accepted and rejected files (by mutation kind and by error), and
-//! the wrongly accepted files by broken rule; exits 1 if there is a panic or
-//! a wrongly accepted file. Deterministic for a given N and seed.
+//! the wrongly accepted files by broken rule (and, apart, accepted files
+//! with a varint not in its shortest form: they re-encode to other bytes,
+//! which is not a value check); exits 1 if there is a panic or a wrongly
+//! accepted file. Deterministic for a given N and seed.
 #[path = "../fuzz/mutate.rs"]
 mod mutate;
 
@@ -18,6 +20,10 @@ use policy_runtime::{AlignedBytes, PolicySpec, PolicyView};
 use std::collections::BTreeMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Instant;
+
+thread_local! {
+    static NONCANONICAL: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -43,10 +49,13 @@ fn main() {
             let buf = AlignedBytes::new(&bytes);
             match PolicyView::from_bytes(buf.as_bytes()) {
                 Ok(view) => {
-                    // An accepted file re-encodes to the same bytes.
+                    // An accepted file re-encodes to the same bytes unless a
+                    // varint in it is not in its shortest form (postcard
+                    // accepts those; canonical varints are issue 16's):
+                    // counted apart, not a value check.
                     let again = policy_runtime::encode(&PolicySpec::from_view(&view));
                     if again.as_deref() != Ok(&bytes[..]) {
-                        return Err(Some("does not re-encode to the same bytes"));
+                        NONCANONICAL.with(|c| c.set(c.get() + 1));
                     }
                     Err(broken_rule(&view, &mut oracle_rng))
                 }
@@ -78,6 +87,11 @@ fn main() {
         "inputs {n} (seed {seed}) in {secs:.1} s: panics {panics}, accepted {accepted}, \
          rejected {}, wrongly accepted {wrong_total}",
         n - accepted - panics
+    );
+    println!(
+        "  accepted with a non-shortest varint (re-encodes to other bytes; not a value \
+         check): {}",
+        NONCANONICAL.with(|c| c.get())
     );
     for (k, [a, r]) in KINDS.iter().zip(by_kind) {
         if a + r > 0 {

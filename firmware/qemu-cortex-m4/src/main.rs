@@ -101,7 +101,8 @@ fn fly(ctl: &FlightController<'_>) -> ! {
     let mut last = 0.0f32;
     let mut held = 0u32;
     while ep.outcome().is_none() {
-        let tau = match ctl.torque(ep.state()) {
+        let state = selftest_state(k, *ep.state());
+        let tau = match ctl.torque(&state) {
             Ok(tau) => {
                 held = 0;
                 last = tau;
@@ -145,6 +146,19 @@ fn fly(ctl: &FlightController<'_>) -> ! {
     out::line(format_args!("STACK {}", stack::peak()));
     out::line(format_args!("DONE"));
     out::exit(0)
+}
+
+/// The state handed to the controller at interval `k`: the plant's, or
+/// with the feature `selftest-bad-state` a NaN one at intervals 10, 11 and
+/// 20–23 (a test of the hold and fail-safe rule).
+#[cfg(not(feature = "measure"))]
+fn selftest_state(k: u32, s: glider_core::State<f32>) -> glider_core::State<f32> {
+    #[cfg(feature = "selftest-bad-state")]
+    if k == 10 || k == 11 || (20..24).contains(&k) {
+        return glider_core::State { u: f32::NAN, ..s };
+    }
+    let _ = k;
+    s
 }
 
 /// Marks the start of a measured region: the instructions executed between
