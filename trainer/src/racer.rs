@@ -275,6 +275,10 @@ impl Default for Config {
 /// Widest accepted hidden layer in a [`Config`].
 pub const MAX_HIDDEN_WIDTH: usize = 4096;
 
+/// Most weights and biases of the network in a [`Config`] (2^24: 64 MiB of
+/// f32, times the optimiser's copies).
+pub const MAX_NETWORK_PARAMS: usize = 1 << 24;
+
 /// The first bytes of a checkpoint file ([`Racer::save`]).
 pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 
@@ -447,6 +451,14 @@ impl Config {
             return bad(format!(
                 "hidden must have at most {} layers of at most {MAX_HIDDEN_WIDTH} neurons, got {:?}",
                 policy_runtime::MAX_HIDDEN_LAYERS,
+                self.hidden
+            ));
+        }
+        let sizes = self.layer_sizes();
+        let params: usize = sizes.windows(2).map(|w| w[1] * (w[0] + 1)).sum();
+        if params > MAX_NETWORK_PARAMS {
+            return bad(format!(
+                "hidden = {:?} gives {params} network parameters, more than {MAX_NETWORK_PARAMS}",
                 self.hidden
             ));
         }

@@ -195,10 +195,20 @@ fn argument_checks_come_before_any_file_is_created() {
         ("hidden = [100000000, 100000000]\n", "hidden"),
         ("hidden = [8, 8, 8, 8, 8, 8, 8, 8, 8]\n", "at most 8 layers"),
         ("substeps = 1\n", "substeps"),
+        ("hidden = [4096, 4096, 4096]\n", "network parameters"),
+        ("warmup_steps = 20000\n", "training would not start"),
     ] {
         let c = d.join("big.toml");
         std::fs::write(&c, text).unwrap();
-        let o = glider(&["train", "--config", &s(&c), "--run-dir", &s(&run)]);
+        let o = glider(&[
+            "train",
+            "--config",
+            &s(&c),
+            "--run-dir",
+            &s(&run),
+            "--steps",
+            "20000",
+        ]);
         refused(&o, needle);
         assert!(!run.exists());
     }

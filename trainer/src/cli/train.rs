@@ -261,6 +261,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         cfg.gamma = Some(cfg.gamma());
         cfg.memory_size = Some(cfg.memory_size());
         cfg.validate()?;
+        let steps = a.steps.unwrap_or(DEFAULT_STEPS);
+        if steps <= cfg.warmup_steps as u64 {
+            bail!(
+                "--steps {steps} is not more than warmup_steps ({}): training would not start",
+                cfg.warmup_steps
+            );
+        }
         let out = a.out.clone().unwrap_or_else(|| {
             PathBuf::from(format!(
                 "policies/{}-b{}-r{}.policy",
@@ -288,7 +295,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             .with_context(|| format!("writing {}", config_toml.display()))?;
         let info = RunInfo {
             out,
-            steps: a.steps.unwrap_or(DEFAULT_STEPS),
+            steps,
             keep_best: a.keep_best,
             eval_every: a.eval_every,
             wall_s: 0.0,
