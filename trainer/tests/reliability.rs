@@ -147,8 +147,13 @@ fn a_damaged_run_json_names_the_file_and_a_cut_csv_line_is_dropped() {
     let text = std::fs::read_to_string(&csv).unwrap();
     let rows = text.lines().count() - 1;
     std::fs::write(&csv, format!("{text}1")).unwrap();
+    let inode = |p: &Path| std::os::unix::fs::MetadataExt::ino(&std::fs::metadata(p).unwrap());
+    let before = inode(&csv);
     let o = resume(&run, "6000");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The kept rows replaced the file by a rename (main truncated it in
+    // place, and a kill during that write lost the rows).
+    assert_ne!(inode(&csv), before, "episodes.csv was rewritten in place");
     let after = std::fs::read_to_string(&csv).unwrap();
     assert!(after.starts_with(&text), "rows before the checkpoint kept");
     for line in after.lines().skip(1) {
