@@ -94,9 +94,9 @@
 //!
 //! | image | flash | static RAM |
 //! |---|---|---|
-//! | validate only ([`Policy::from_bytes`]) | 24,056 B = 19,076 B policy file + 4,980 B decoder and CRC code | 0 |
-//! | + [`Policy::forward`] on raw inputs | 28,710 B (+4,654 B: the layer kernel for the four activations, `tanhf`) | 0 |
-//! | + [`Controller::torque`] (features, output `tanhf`) | 41,016 B (+12,306 B: `libm` `sinf`/`cosf` with their argument reduction and soft-float `f64` helpers, which glider-core's features pull in) | 0 |
+//! | validate only ([`Policy::from_bytes`]) | 27,424 B = 19,076 B policy file + 8,348 B decoder, CRC and value checks (the value checks, f64 metadata comparisons included: +3,368 B) | 0 |
+//! | + [`Policy::forward`] on raw inputs | 32,038 B (+4,614 B: the layer kernel for the four activations, `tanhf`) | 0 |
+//! | + [`Controller::torque`] (state range check, features, output `tanhf`) | 43,970 B (+11,932 B: `libm` `sinf`/`cosf` with their argument reduction and soft-float `f64` helpers, which glider-core's features pull in) | 0 |
 //!
 //! The policy file (4,751 f32 = 19,004 B of parameters plus 72 B of
 //! header, padding and CRC) stays in flash and is read in place: no RAM for

@@ -27,8 +27,9 @@ pub const MAX_PARAM_ABS: f32 = 1.0e6;
 /// Largest accepted bound on any pre-activation of the forward pass, for
 /// inputs within ±[`STATE_LIMIT`]: 10³⁰, eight orders of magnitude below
 /// `f32::MAX` ≈ 3.4·10³⁸, so the rounding of the f32 sums (relative error
-/// at most n·2⁻²⁴ for n terms) cannot carry a sum past it.
-pub const MAX_PREACTIVATION: f64 = 1.0e30;
+/// at most n·2⁻²⁴ for n terms), of the forward pass and of the bound
+/// itself, cannot carry a sum past it.
+pub const MAX_PREACTIVATION: f32 = 1.0e30;
 
 /// Accepted control intervals Δt: `MIN_DT..=MAX_DT` (the paper's is 0.5).
 pub const MIN_DT: f64 = 0.01;
@@ -48,7 +49,9 @@ pub const MAX_H: f64 = 0.05;
 ///
 /// In order: every scale a positive normal f32, no subnormal mean or weight,
 /// every `|p| ≤` [`MAX_PARAM_ABS`]; then an interval bound of the forward
-/// pass, computed in f64 with the policy's own weights: the standardised
+/// pass, computed in f32 (hardware arithmetic on a Cortex-M4F; an overflow
+/// of the bound itself gives +∞, which is refused) with the policy's own
+/// weights: the standardised
 /// inputs are bounded by `B₀ = maxᵢ (STATE_LIMIT + |meanᵢ|)·scaleᵢ`; a layer
 /// with input bound `B` has pre-activations bounded by
 /// `P = maxⱼ (|bⱼ| + B·Σᵢ |Wⱼᵢ|)` (every partial sum of the kernel's
@@ -78,12 +81,11 @@ pub fn check_params(arch: &Arch, params: &[f32]) -> Result<(), DecodeError> {
     }
     let (mean, rest) = params.split_at(n_in.min(params.len()));
     let (scale, mut weights) = rest.split_at(n_in.min(rest.len()));
-    let limit = f64::from(STATE_LIMIT);
     let mut bound = mean
         .iter()
         .zip(scale)
-        .map(|(&m, &s)| (limit + libm::fabs(f64::from(m))) * f64::from(s))
-        .fold(0.0f64, f64::max);
+        .map(|(&m, &s)| (STATE_LIMIT + libm::fabsf(m)) * s)
+        .fold(0.0f32, f32::max);
     let depth = arch.hidden().len();
     for (layer, (ni, no)) in arch.layers().enumerate() {
         let len = no * (ni + 1);
@@ -95,11 +97,13 @@ pub fn check_params(arch: &Arch, params: &[f32]) -> Result<(), DecodeError> {
         let (this, tail) = weights.split_at(len);
         weights = tail;
         let (w, b) = this.split_at(no * ni);
-        let mut worst = 0.0f64;
+        let mut worst = 0.0f32;
         for (row, &bj) in w.chunks_exact(ni.max(1)).zip(b) {
-            let sum: f64 = row.iter().map(|&x| libm::fabs(f64::from(x))).sum();
-            worst = worst.max(libm::fabs(f64::from(bj)) + bound * sum);
+            let sum: f32 = row.iter().map(|&x| libm::fabsf(x)).sum();
+            worst = worst.max(libm::fabsf(bj) + bound * sum);
         }
+        // Not `<=` negated: NaN cannot occur (finite parameters, bounds
+        // ≥ 0), +∞ is refused by `>`.
         if worst > MAX_PREACTIVATION {
             return Err(DecodeError::MayOverflow { layer });
         }
