@@ -141,15 +141,24 @@ pub fn temp_path(path: &Path) -> PathBuf {
 /// The I/O error.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = temp_path(path);
+    let fault = fault_point();
     let res = (|| {
         let mut f = OpenOptions::new()
             .write(true)
             .create(true)
             .truncate(true)
             .open(&tmp)?;
+        if fault == Some(Fault::MidWrite) {
+            f.write_all(&bytes[..bytes.len() / 2])?;
+            f.sync_all()?;
+            std::process::abort();
+        }
         f.write_all(bytes)?;
         f.sync_all()?;
         drop(f);
+        if fault == Some(Fault::BeforeRename) {
+            std::process::abort();
+        }
         std::fs::rename(&tmp, path)?;
         sync_dir(path);
         Ok(())
@@ -158,6 +167,37 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     res
+}
+
+/// Where [`write_atomic`] stops the process under the test hook.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Fault {
+    /// Half the bytes are in the temporary file.
+    MidWrite,
+    /// The temporary file is complete and synced, not yet renamed.
+    BeforeRename,
+}
+
+/// Fault injection for the kill test (`trainer/tests/kill_resume.rs`):
+/// with `GLIDER_FAULT_WRITE=K:h` (or `K:r`) in the environment, the K-th
+/// call of [`write_atomic`] in the process (counted from 1) aborts it
+/// half-way through writing the temporary file (`h`) or after its fsync,
+/// before the rename (`r`) — the two moments a kill signal can rarely be
+/// timed to hit from outside on a fast disk. Unset: no effect.
+fn fault_point() -> Option<Fault> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, Ordering::Relaxed) + 1;
+    let spec = std::env::var("GLIDER_FAULT_WRITE").ok()?;
+    let (k, phase) = spec.split_once(':')?;
+    if k.parse::<u64>().ok()? != n {
+        return None;
+    }
+    match phase {
+        "h" => Some(Fault::MidWrite),
+        "r" => Some(Fault::BeforeRename),
+        _ => None,
+    }
 }
 
 /// Flushes the directory entry of `path` to disk (best effort: not every

@@ -1,7 +1,9 @@
-//! Issue 18: a training run killed (SIGKILL) at random times and right at
-//! its run-directory writes, then resumed, ends with exactly the bits of the
-//! uninterrupted run: the policy file, `episodes.csv` and `evals.csv` (its
-//! wall-clock column aside).
+//! Issue 18: a training run killed (SIGKILL) at random times, during its
+//! run-directory writes and right after its checkpoints, and stopped by the
+//! fault hook of `trainer::fsio::write_atomic` inside its writes (half-written
+//! temporary file; complete but not renamed), then resumed, ends with exactly
+//! the bits of the uninterrupted run: the policy file, `episodes.csv` and
+//! `evals.csv` (its wall-clock column aside).
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
@@ -21,10 +23,15 @@ fn s(p: &Path) -> String {
 }
 
 /// `glider train` of the run in `dir` (fresh, or resumed from its
-/// checkpoint).
-fn train(cfg: &Path, dir: &Path) -> Child {
+/// checkpoint), with `fault` as `GLIDER_FAULT_WRITE` (the fault hook of
+/// `trainer::fsio::write_atomic`) if given.
+fn train(cfg: &Path, dir: &Path, fault: Option<&str>) -> Child {
     let out = s(&dir.join("p.policy"));
     let mut c = Command::new(env!("CARGO_BIN_EXE_glider"));
+    c.env_remove("GLIDER_FAULT_WRITE");
+    if let Some(f) = fault {
+        c.env("GLIDER_FAULT_WRITE", f);
+    }
     if dir.join("checkpoint.bin").exists() {
         c.args([
             "train",
@@ -106,28 +113,32 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
     let cfg = d.join("k.toml");
     std::fs::write(&cfg, CONFIG).unwrap();
     let whole = d.join("whole");
-    let o = train(&cfg, &whole).wait_with_output().unwrap();
+    let o = train(&cfg, &whole, None).wait_with_output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     let run = d.join("killed");
     std::fs::create_dir_all(&run).unwrap();
     let mut rng = Rng(0x18);
     let start = Instant::now();
-    let (mut kills, mut at_write, mut after_ckpt, mut random) = (0, 0, 0, 0);
+    let (mut kills, mut at_write, mut after_ckpt, mut random, mut aborts) = (0, 0, 0, 0, 0);
     let mut finished = false;
     let mut seen_writes = std::collections::BTreeSet::new();
-    for attempt in 0..60 {
+    let mut phases = std::collections::BTreeSet::new();
+    for attempt in 0..80 {
+        // Mode 0: SIGKILL at a random time; 1: SIGKILL while a temporary
+        // file of an atomic write exists (the write in progress, or between
+        // fsync and rename); 2: SIGKILL right after a new checkpoint appeared;
+        // 3: the fault hook aborts the process inside its k-th atomic write.
+        let mode = attempt % 4;
+        let phase = if attempt % 8 == 3 { "h" } else { "r" };
+        let fault = format!("{}:{phase}", 1 + rng.below(6));
         let since = SystemTime::now();
-        let mut child = train(&cfg, &run);
+        let mut child = train(&cfg, &run, (mode == 3).then_some(fault.as_str()));
         let began = Instant::now();
         let ckpt = run.join("checkpoint.bin");
         let ckpt0 = mtime(&ckpt);
-        let mode = attempt % 3;
-        // Mode 0: at a random time; 1: while a temporary file of an atomic
-        // write exists (the write in progress or between fsync and rename);
-        // 2: right after a new checkpoint appeared (before the next write).
         let delay = Duration::from_millis(rng.below(400));
-        let target = TEMPS[(attempt / 3) % TEMPS.len()];
+        let target = TEMPS[(attempt / 4) % TEMPS.len()];
         let skip = rng.below(3);
         let mut sightings = 0;
         let mut at_target = false;
@@ -149,7 +160,9 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
                 }
                 // Not seen in time: a kill at a random time instead.
                 1 => began.elapsed() >= Duration::from_millis(800),
-                _ => mtime(&ckpt) != ckpt0 && mtime(&ckpt).is_some(),
+                2 => mtime(&ckpt) != ckpt0 && mtime(&ckpt).is_some(),
+                // The hook stops the child itself.
+                _ => false,
             };
             if fire || began.elapsed() > Duration::from_secs(10) {
                 child.kill().unwrap();
@@ -162,9 +175,14 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
             kills += 1;
             match mode {
                 1 if at_target => at_write += 1,
-                0 | 1 => random += 1,
-                _ => after_ckpt += 1,
+                2 => after_ckpt += 1,
+                _ => random += 1,
             }
+        } else if mode == 3 && o.status.code().is_none() {
+            // Aborted by the hook (a signal, no exit code).
+            kills += 1;
+            aborts += 1;
+            phases.insert(phase);
         } else {
             assert!(
                 o.status.success(),
@@ -174,25 +192,26 @@ fn kills_at_random_times_and_at_every_kind_of_write_resume_to_the_same_bits() {
             finished = true;
             break;
         }
-        if kills >= 30 || start.elapsed() > Duration::from_secs(40) {
+        if kills >= 36 || start.elapsed() > Duration::from_secs(45) {
             break;
         }
     }
     if !finished {
-        let o = train(&cfg, &run).wait_with_output().unwrap();
+        let o = train(&cfg, &run, None).wait_with_output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     eprintln!(
-        "{kills} kills ({random} at random times, {at_write} during atomic writes of {seen_writes:?}, \
-         {after_ckpt} right after a checkpoint) in {:.1} s",
+        "{kills} stops: SIGKILL {random} at random times, {at_write} during atomic writes of \
+         {seen_writes:?}, {after_ckpt} right after a checkpoint; {aborts} aborts inside an atomic \
+         write (phases {phases:?}); {:.1} s",
         start.elapsed().as_secs_f64()
     );
     assert!(kills >= 10, "only {kills} kills");
-    assert!(at_write >= 3 && after_ckpt >= 3);
-    assert!(
-        seen_writes.len() >= 3,
-        "kills during writes of {seen_writes:?} only"
-    );
+    // Robust on any disk: a new checkpoint stays visible for a whole
+    // episode, and the hook hits both phases of a write. (SIGKILLs timed to
+    // land inside a write depend on the disk's speed and are not asserted.)
+    assert!(after_ckpt >= 3, "{after_ckpt} kills after a checkpoint");
+    assert!(phases.len() == 2 && aborts >= 4, "{phases:?} {aborts}");
 
     let a = std::fs::read(whole.join("p.policy")).unwrap();
     let b = std::fs::read(run.join("p.policy")).unwrap();
