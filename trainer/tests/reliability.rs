@@ -368,4 +368,27 @@ fn eval_refuses_impossible_starts_and_reduces_theta0() {
         trainer::eval::reduce_theta0(-6.0).to_bits(),
         (-6.0f64).to_bits()
     );
+
+    // A policy whose Δt makes a flight without end (1e-9: main ran with
+    // memory growing ≈ 3 MB/s) or a landing at x_T = 2.5e20 (1e6), or whose
+    // scale ignores an input: refused at once.
+    let d = tmp("evalvalues");
+    let bytes = policy_runtime::AlignedBytes::read(p).unwrap();
+    let view = policy_runtime::PolicyView::from_bytes(bytes.as_bytes()).unwrap();
+    let good = policy_runtime::PolicySpec::from_view(&view);
+    type Edit = fn(&mut policy_runtime::PolicySpec);
+    let edits: [(Edit, &str); 3] = [
+        (|s| s.metadata.dt = 1e-9, "dt"),
+        (|s| s.metadata.dt = 1e6, "dt"),
+        (|s| s.scale[3] = 0.0, "scale 3"),
+    ];
+    for (i, (edit, needle)) in edits.into_iter().enumerate() {
+        let mut spec = good.clone();
+        edit(&mut spec);
+        let f = d.join(format!("{i}.policy"));
+        std::fs::write(&f, policy_runtime::encode(&spec).unwrap()).unwrap();
+        let o = glider_within(&["eval", "--policy", &s(&f)], Duration::from_secs(10));
+        refused(&o, needle);
+    }
+    std::fs::remove_dir_all(&d).ok();
 }
