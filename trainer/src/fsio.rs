@@ -241,10 +241,17 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
         std::fs::create_dir_all(&parent).map_err(|e| format!("cannot create {shown}: {e}"))?;
         created = Some(top);
     }
-    let probe = temp_path(path);
+    // A name of its own (not `temp_path`, which a killed write may have
+    // left behind), overwritten if a killed probe left it.
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let probe = path.with_file_name(format!(".{name}.probe"));
     let res = OpenOptions::new()
         .write(true)
-        .create_new(true)
+        .create(true)
+        .truncate(true)
         .open(&probe)
         .map(drop);
     let _ = std::fs::remove_file(&probe);
@@ -274,6 +281,12 @@ mod tests {
         assert!(!temp_path(&big).exists());
         assert!(check_writable(&dir).is_err());
         assert!(check_writable(&dir.join("a/b/c.policy")).is_ok());
+        // A temporary file left by a killed write does not block the check
+        // (the kill test found that).
+        std::fs::write(temp_path(&big), b"half").unwrap();
+        assert!(check_writable(&big).is_ok());
+        write_atomic(&big, b"again").unwrap();
+        assert!(!temp_path(&big).exists());
         assert!(!dir.join("a").exists());
         std::fs::remove_dir_all(&dir).unwrap();
     }
