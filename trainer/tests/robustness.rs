@@ -217,6 +217,26 @@ fn bad_input_is_refused_before_anything_is_written() {
         &out,
         "start 1",
     );
+    let fifo = tmp("starts.fifo");
+    let _ = std::fs::remove_file(&fifo);
+    if Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        assert_refused(
+            &[
+                "--policy",
+                p,
+                "--starts",
+                fifo.to_str().unwrap(),
+                "--out",
+                o,
+            ],
+            &out,
+            "not a regular file",
+        );
+    }
     let bad_policy = tmp("bad.policy");
     std::fs::write(&bad_policy, b"not a policy").unwrap();
     assert_refused(

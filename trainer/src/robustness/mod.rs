@@ -63,6 +63,9 @@ pub enum RobustnessError {
         #[source]
         source: csv::Error,
     },
+    /// The start file is missing, not a regular file, or too large.
+    #[error("start file: {0}")]
+    StartInput(#[from] crate::fsio::InputError),
     /// A start state that cannot be flown.
     #[error("start {index} ({state}): {problem}")]
     BadStart {
@@ -218,7 +221,7 @@ impl StartSet {
             path: path.display().to_string(),
             source,
         };
-        let file = open_start_file(path).map_err(|e| err(csv::Error::from(e)))?;
+        let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
         let mut rdr = csv::Reader::from_reader(file);
         let mut states = Vec::new();
         for row in rdr.deserialize::<Row>() {
@@ -261,29 +264,6 @@ impl StartSet {
             StartSet::Train => self.start(rng),
         }
     }
-}
-
-/// Largest start file read (a start file is a short table).
-pub const MAX_START_FILE: u64 = 64 << 20;
-
-/// Opens a start file: a regular file (not a FIFO or device) of at most
-/// [`MAX_START_FILE`] bytes.
-fn open_start_file(path: &Path) -> std::io::Result<std::fs::File> {
-    let file = std::fs::File::open(path)?;
-    let meta = file.metadata()?;
-    if !meta.is_file() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a regular file",
-        ));
-    }
-    if meta.len() > MAX_START_FILE {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!("larger than {MAX_START_FILE} bytes"),
-        ));
-    }
-    Ok(file)
 }
 
 /// The random stream of one flight: a function of the seed, the condition
