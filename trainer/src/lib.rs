@@ -8,6 +8,8 @@
 
 pub mod eval;
 pub mod nn;
+#[cfg(feature = "oc")]
+pub mod oc;
 pub mod plot;
 pub mod pool;
 pub mod racer;

@@ -1,0 +1,337 @@
+//! `glider oc`: the optimal landing of the same model, with IPOPT (cargo
+//! feature `oc`), and its comparison with a policy.
+use anyhow::Result;
+use clap::Args;
+use std::path::PathBuf;
+use trainer::racer::ObjectiveName;
+
+/// Optimal control of the glider (multiple shooting with glider-core's RK4,
+/// IPOPT): the fastest or cheapest landing at x = 100, θ = 45° + N·360°.
+#[derive(Debug, Args)]
+pub struct OcArgs {
+    /// What to minimise: landing time T or control energy E = Σ τ²Δt.
+    #[arg(long, value_enum, default_value_t = ObjectiveName::Time)]
+    pub objective: ObjectiveName,
+    /// Aspect ratio β = b/a, in (0, 1].
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
+    pub beta: f64,
+    /// Density ratio ρ* (> 0).
+    #[arg(long, default_value_t = 200.0, allow_negative_numbers = true)]
+    pub rho: f64,
+    /// Whole turns N in θ_T = π/4 + 2πN, or `auto`: the guess's N−1, N, N+1, best kept.
+    #[arg(long, default_value = "auto", allow_negative_numbers = true)]
+    pub turns: String,
+    /// Upper bound on the landing time T (default: free).
+    #[arg(long, allow_negative_numbers = true)]
+    pub t_max: Option<f64>,
+    /// Control interval Δt: the torque is constant on this grid.
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
+    pub interval: f64,
+    /// Starts per N (the guess, then the guess with torques perturbed by U(−0.3, 0.3)).
+    #[arg(long, default_value_t = 1)]
+    pub starts: usize,
+    /// Initial guess: the flight of this policy file (default: the --compare
+    /// policy, else the constant torque that lands nearest to x = 100).
+    #[arg(long)]
+    pub guess: Option<PathBuf>,
+    /// Draw the OC flight next to this policy's (DIR/compare.svg) and print both T and E.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// RK4 substeps per interval (the simulator's default: 100).
+    #[arg(long, default_value_t = glider_core::DEFAULT_SUBSTEPS)]
+    pub substeps: u32,
+    /// IPOPT iteration limit per solve.
+    #[arg(long, default_value_t = 3000)]
+    pub max_iter: i32,
+    /// IPOPT tolerance.
+    #[arg(long, default_value_t = 1e-8)]
+    pub tol: f64,
+    /// Use IPOPT's L-BFGS Hessian approximation instead of the exact Hessian.
+    #[arg(long)]
+    pub lbfgs: bool,
+    /// Seed of the perturbed starts.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output directory: torques.txt, trajectory.csv, summary.json.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `glider oc`.
+///
+/// # Errors
+/// Bad options, no feasible landing, I/O; without the `oc` feature always.
+#[cfg(not(feature = "oc"))]
+pub fn run(_a: OcArgs) -> Result<()> {
+    anyhow::bail!(
+        "glider was built without optimal control: rebuild with `cargo build --release --features oc` \
+         (needs IPOPT: apt-get install coinor-libipopt-dev)"
+    )
+}
+
+/// Runs `glider oc`.
+///
+/// # Errors
+/// Bad options, no feasible landing, I/O.
+#[cfg(feature = "oc")]
+pub fn run(a: OcArgs) -> Result<()> {
+    with_ipopt::run(a)
+}
+
+#[cfg(feature = "oc")]
+mod with_ipopt {
+    use super::OcArgs;
+    use anyhow::{Context, Result};
+    use glider_core::{wrap_angle, Objective, Params};
+    use serde::Serialize;
+    use std::io::Write as _;
+    use std::path::Path;
+    use trainer::eval::{fly, read_policy, Flight, Precision};
+    use trainer::oc::guess::best_constant_torque;
+    use trainer::oc::plot::{compare_svg, Curve};
+    use trainer::oc::solve::{solve, OcSpec};
+    use trainer::oc::{flight_rows, replay_defect, Reference};
+    use trainer::simulate::{simulate, write_csv, Schedule, SimSpec};
+
+    /// The open-loop replay of the torques from the start (`glider simulate --torques`).
+    #[derive(Serialize)]
+    struct OpenLoop {
+        outcome: String,
+        x_t: f64,
+        theta_t_deg: f64,
+        #[serde(rename = "T")]
+        t: f64,
+        #[serde(rename = "E")]
+        e: f64,
+    }
+
+    #[derive(Serialize)]
+    struct Summary {
+        objective: &'static str,
+        beta: f64,
+        rho: f64,
+        #[serde(rename = "T")]
+        t: f64,
+        #[serde(rename = "E")]
+        e: f64,
+        turns: i32,
+        theta_t_deg: f64,
+        status: &'static str,
+        iterations: usize,
+        scaled_grid_iterations: usize,
+        scaled_grid_t: f64,
+        max_defect: f64,
+        replay_interval_defect: f64,
+        min_ground_clearance: f64,
+        wall_s: f64,
+        total_wall_s: f64,
+        intervals: usize,
+        interval: f64,
+        final_interval: f64,
+        substeps: u32,
+        t_max: Option<f64>,
+        open_loop_replay: OpenLoop,
+        solves: Vec<String>,
+        policy: Option<PolicySummary>,
+    }
+
+    #[derive(Serialize)]
+    struct PolicySummary {
+        file: String,
+        outcome: String,
+        #[serde(rename = "T")]
+        t: f64,
+        #[serde(rename = "E")]
+        e: f64,
+        x_t: f64,
+        theta_t_deg: f64,
+    }
+
+    fn policy_flight(path: &Path) -> Result<Flight> {
+        let bytes = read_policy(path)?;
+        fly(bytes.as_bytes(), 0.0, 0.0, Precision::F64)
+            .with_context(|| format!("flying {}", path.display()))
+    }
+
+    pub(super) fn run(a: OcArgs) -> Result<()> {
+        let clock = std::time::Instant::now();
+        let turns = match a.turns.as_str() {
+            "auto" => None,
+            t => Some(
+                t.parse::<i32>()
+                    .ok()
+                    .filter(|n| (0..=1000).contains(n))
+                    .with_context(|| {
+                        format!("--turns must be `auto` or an integer in 0..=1000, got {t:?}")
+                    })?,
+            ),
+        };
+        let objective: Objective = a.objective.into();
+        let params = Params::new(a.beta, a.rho)?;
+        let compare = a.compare.as_deref().map(policy_flight).transpose()?;
+        let guess = match (&a.guess, &compare) {
+            (Some(p), _) => Reference::from_rows(&policy_flight(p)?.rows),
+            (None, Some(f)) => Reference::from_rows(&f.rows),
+            (None, None) => {
+                best_constant_torque(&params, 100.0, a.interval.max(1e-3), a.substeps, 1000.0)
+            }
+        }
+        .context("no usable initial guess (the guess flight does not land)")?;
+        if guess
+            .states
+            .last()
+            .is_some_and(|s| (s.x - 100.0).abs() > 50.0)
+        {
+            eprintln!(
+                "oc: note: the initial guess lands at x = {:.1}",
+                guess.states.last().map_or(0.0, |s| s.x)
+            );
+        }
+        let spec = OcSpec {
+            objective,
+            beta: a.beta,
+            rho: a.rho,
+            turns,
+            t_max: a.t_max,
+            interval: a.interval,
+            starts: a.starts,
+            substeps: a.substeps,
+            seed: a.seed,
+            max_iter: a.max_iter,
+            tol: a.tol,
+            progress_every: 10,
+            exact_hessian: !a.lbfgs,
+        };
+        let (sol, log) = solve(&spec, &guess)?;
+        let sh = &sol.shooting;
+        let (rows, clearance) = flight_rows(sh, &sol.x, 10);
+        let torques: Vec<f64> = (0..sh.intervals()).map(|k| sol.x[sh.torque(k)]).collect();
+        let replay = simulate::<f64>(&SimSpec {
+            beta: a.beta,
+            rho: a.rho,
+            x0: 0.0,
+            theta0: 0.0,
+            schedule: Schedule(torques.clone()),
+            substeps: a.substeps,
+            unbounded: false,
+        })?;
+        let last = sh.state(&sol.x, sh.intervals());
+        let policy = compare.as_ref().map(|f| PolicySummary {
+            file: a
+                .compare
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default(),
+            outcome: f.outcome.clone(),
+            t: f.t,
+            e: f.e,
+            x_t: f.x_t,
+            theta_t_deg: f.theta_t_deg,
+        });
+        let summary = Summary {
+            objective: objective.name(),
+            beta: a.beta,
+            rho: a.rho,
+            t: sol.t,
+            e: sol.e,
+            turns: sol.turns,
+            theta_t_deg: wrap_angle(last.theta).to_degrees(),
+            status: sol.status.name(),
+            iterations: sol.iterations,
+            scaled_grid_iterations: sol.scaled_iterations,
+            scaled_grid_t: sol.scaled_t,
+            max_defect: sol.max_defect,
+            replay_interval_defect: replay_defect(sh, &sol.x),
+            min_ground_clearance: clearance,
+            wall_s: sol.wall_s,
+            total_wall_s: clock.elapsed().as_secs_f64(),
+            intervals: sh.intervals(),
+            interval: a.interval,
+            final_interval: sh.length(&sol.x, sh.intervals() - 1),
+            substeps: a.substeps,
+            t_max: a.t_max,
+            open_loop_replay: OpenLoop {
+                outcome: replay.outcome.name().into(),
+                x_t: replay.end.x,
+                theta_t_deg: wrap_angle(replay.end.theta).to_degrees(),
+                t: replay.t,
+                e: replay.energy,
+            },
+            solves: log,
+            policy,
+        };
+        // Everything is computed: only now touch the output directory.
+        std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+        let mut text = String::new();
+        for t in &torques {
+            text.push_str(&format!("{t:?}\n"));
+        }
+        std::fs::write(a.out.join("torques.txt"), text)?;
+        let rows: Vec<Vec<f64>> = rows.iter().map(|r| r.to_vec()).collect();
+        write_csv(
+            &a.out.join("trajectory.csv"),
+            "t,x,y,theta,u,v,w,tau,node",
+            &rows,
+        )?;
+        std::fs::write(
+            a.out.join("summary.json"),
+            serde_json::to_string_pretty(&summary)? + "\n",
+        )?;
+        let mut out = std::io::stdout();
+        for l in &summary.solves {
+            writeln!(out, "{l}")?;
+        }
+        writeln!(
+            out,
+            "OC {}: T = {:.4}, E = {:.4}, N = {} turns, {}, max defect {:.1e}, min clearance {:.3}, {:.1} s",
+            objective.name(),
+            sol.t,
+            sol.e,
+            sol.turns,
+            sol.status.name(),
+            sol.max_defect,
+            clearance,
+            sol.wall_s
+        )?;
+        if let Some(f) = &compare {
+            let oc_curve = Curve {
+                label: format!("OC: T = {:.2}, E = {:.3}", sol.t, sol.e),
+                t: rows.iter().filter(|r| r[8] == 1.0).map(|r| r[0]).collect(),
+                x: rows.iter().map(|r| r[1]).collect(),
+                y: rows.iter().map(|r| r[2]).collect(),
+                tau: rows.iter().filter(|r| r[8] == 1.0).map(|r| r[7]).collect(),
+            };
+            let rl = Curve {
+                label: format!("RL: T = {:.2}, E = {:.3}", f.t, f.e),
+                t: f.rows.iter().map(|r| r[0]).collect(),
+                x: f.rows.iter().map(|r| r[1]).collect(),
+                y: f.rows.iter().map(|r| r[2]).collect(),
+                tau: f.rows.iter().map(|r| r[7]).collect(),
+            };
+            let fig = a.out.join("compare.svg");
+            compare_svg(
+                &[oc_curve, rl],
+                &fig,
+                &format!(
+                    "{}-optimal OC vs policy, beta = {}, rho* = {}",
+                    objective.name(),
+                    a.beta,
+                    a.rho
+                ),
+            )?;
+            writeln!(
+                out,
+                "RL {}: T = {:.4}, E = {:.4} ({}, x_T = {:.3}, theta_T = {:.2} deg); RL above OC: T {:+.2}%, E {:+.2}%",
+                a.compare.as_ref().map(|p| p.display().to_string()).unwrap_or_default(),
+                f.t,
+                f.e,
+                f.outcome,
+                f.x_t,
+                f.theta_t_deg,
+                100.0 * (f.t / sol.t - 1.0),
+                100.0 * (f.e / sol.e - 1.0),
+            )?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,345 @@
+//! The `glider oc` driver: turns, starts, the two phases (scaled grid, then
+//! the fixed Δt grid with a free final interval), best solution kept.
+
+use super::dual::Dual;
+use super::guess::Reference;
+use super::hyper::Hyper;
+use super::ipopt::{self, Opt, Status};
+use super::nlp::Shooting;
+use glider_core::integrator::MAX_SUBSTEPS;
+use glider_core::{origin_start, Objective, ParamError, Params};
+use rand::{Rng, SeedableRng};
+use std::time::Instant;
+
+/// Upper bound on T when it is free.
+const T_FREE_MAX: f64 = 2000.0;
+
+/// What to solve.
+#[derive(Clone, Debug)]
+pub struct OcSpec {
+    /// Time or energy.
+    pub objective: Objective,
+    /// Aspect ratio β.
+    pub beta: f64,
+    /// Density ratio ρ*.
+    pub rho: f64,
+    /// Whole turns N in θ_T = π/4 + 2πN; `None`: try the guess's N − 1, N, N + 1.
+    pub turns: Option<i32>,
+    /// Upper bound on T (`None`: free).
+    pub t_max: Option<f64>,
+    /// Control interval Δt (0.5).
+    pub interval: f64,
+    /// Starts per N: the guess, then the guess with perturbed torques.
+    pub starts: usize,
+    /// RK4 substeps per interval.
+    pub substeps: u32,
+    /// Seed of the perturbations of starts 2, 3, ….
+    pub seed: u64,
+    /// IPOPT's iteration limit per phase.
+    pub max_iter: i32,
+    /// IPOPT's tolerance (`tol`); the constraint tolerance is 1e-10.
+    pub tol: f64,
+    /// A progress line every this many iterations (0: none).
+    pub progress_every: usize,
+    /// Exact Hessian (hyper-dual numbers) instead of IPOPT's L-BFGS.
+    pub exact_hessian: bool,
+}
+
+/// Why `glider oc` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum OcError {
+    /// β, ρ* or a closure value refused by glider-core.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// An option out of range.
+    #[error("{0}")]
+    Input(String),
+    /// No solve converged.
+    #[error("no feasible landing found: {0}")]
+    Infeasible(String),
+}
+
+/// The best solution found.
+#[derive(Clone, Debug)]
+pub struct OcSolution {
+    /// The fixed-grid problem it solves.
+    pub shooting: Shooting,
+    /// Its variables.
+    pub x: Vec<f64>,
+    /// IPOPT's status of the fixed-grid solve.
+    pub status: Status,
+    /// IPOPT iterations of the fixed-grid solve(s).
+    pub iterations: usize,
+    /// IPOPT iterations of the scaled-grid solve.
+    pub scaled_iterations: usize,
+    /// T of the scaled-grid solution (torque on a grid of T/M).
+    pub scaled_t: f64,
+    /// Whole turns N.
+    pub turns: i32,
+    /// Landing time.
+    pub t: f64,
+    /// Control energy.
+    pub e: f64,
+    /// Largest shooting defect.
+    pub max_defect: f64,
+    /// Wall-clock seconds of this (N, start) solve, both phases.
+    pub wall_s: f64,
+}
+
+impl OcSolution {
+    /// The objective value.
+    pub fn value(&self) -> f64 {
+        match self.shooting.objective {
+            Objective::Time => self.t,
+            Objective::Energy => self.e,
+        }
+    }
+}
+
+fn validate(spec: &OcSpec) -> Result<Params<f64>, OcError> {
+    let params = Params::new(spec.beta, spec.rho)?;
+    if !(spec.interval.is_finite() && spec.interval > 0.0) {
+        return Err(OcError::Input(format!(
+            "--interval must be finite and positive, got {}",
+            spec.interval
+        )));
+    }
+    if let Some(t) = spec.t_max {
+        if !(t.is_finite() && t > spec.interval) {
+            return Err(OcError::Input(format!(
+                "--t-max must be finite and above one interval ({}), got {t}",
+                spec.interval
+            )));
+        }
+    }
+    if spec.starts == 0 {
+        return Err(OcError::Input("--starts must be at least 1".into()));
+    }
+    if spec.substeps == 0 || spec.substeps > MAX_SUBSTEPS {
+        return Err(OcError::Input(format!(
+            "--substeps must lie in 1..={MAX_SUBSTEPS}, got {}",
+            spec.substeps
+        )));
+    }
+    Ok(params)
+}
+
+fn theta_goal(turns: i32) -> f64 {
+    let pi = core::f64::consts::PI;
+    pi / 4.0 + 2.0 * pi * turns as f64
+}
+
+fn base(spec: &OcSpec, params: Params<f64>, turns: i32, a: Vec<f64>, b: Vec<f64>) -> Shooting {
+    Shooting {
+        params,
+        dual_params: Params::<Dual<8>>::new(Dual::constant(spec.beta), Dual::constant(spec.rho))
+            .expect("validated"),
+        hyper_params: spec.exact_hessian.then(|| {
+            Params::new(Hyper::constant(spec.beta), Hyper::constant(spec.rho)).expect("validated")
+        }),
+        objective: spec.objective,
+        substeps: spec.substeps,
+        a,
+        b,
+        p_bounds: (0.0, 0.0),
+        start: origin_start(),
+        x_goal: 100.0,
+        theta_goal: theta_goal(turns),
+        progress_every: spec.progress_every,
+        label: String::new(),
+    }
+}
+
+/// The variables of `sh` sampled from `r`, whose time axis is mapped
+/// linearly onto [0, T] (T = sh's total time at `p`).
+fn initial(sh: &Shooting, r: &Reference, p: f64) -> Vec<f64> {
+    use super::ipopt::Nlp;
+    let mut x = vec![0.0; sh.n()];
+    x[sh.time_param()] = p;
+    let total = sh.total_time(&x);
+    let scale = r.duration() / total;
+    let mut t = 0.0;
+    for k in 0..=sh.intervals() {
+        let s = r.state_at(t * scale).to_array();
+        x[sh.node(k)..sh.node(k) + 6].copy_from_slice(&s);
+        if k < sh.intervals() {
+            let len = sh.length(&x, k);
+            x[sh.torque(k)] = r.tau_at((t + 0.5 * len) * scale).clamp(-1.0, 1.0);
+            t += len;
+        }
+    }
+    x[..6].copy_from_slice(&sh.start.to_array());
+    x
+}
+
+/// A solution as a reference flight (nodes, cumulative times, torques).
+pub fn reference(sh: &Shooting, x: &[f64]) -> Reference {
+    let mut t = vec![0.0];
+    for k in 0..sh.intervals() {
+        t.push(t[k] + sh.length(x, k));
+    }
+    let mut tau: Vec<f64> = (0..sh.intervals()).map(|k| x[sh.torque(k)]).collect();
+    tau.push(*tau.last().unwrap_or(&0.0));
+    Reference {
+        t,
+        states: (0..=sh.intervals()).map(|k| sh.state(x, k)).collect(),
+        tau,
+    }
+}
+
+fn options(spec: &OcSpec) -> Vec<Opt> {
+    vec![
+        Opt::Int("print_level", 0),
+        Opt::Str("sb", "yes"),
+        Opt::Int("max_iter", spec.max_iter),
+        Opt::Num("tol", spec.tol),
+        Opt::Num("constr_viol_tol", 1e-10),
+        Opt::Num("acceptable_tol", 1e-6),
+        Opt::Num("acceptable_constr_viol_tol", 1e-9),
+        Opt::Str("mu_strategy", "adaptive"),
+        Opt::Int("limited_memory_max_history", 20),
+    ]
+}
+
+fn run(sh: &mut Shooting, x0: &[f64], spec: &OcSpec) -> ipopt::Solution {
+    ipopt::solve(sh, x0, &options(spec)).unwrap_or(ipopt::Solution {
+        x: x0.to_vec(),
+        objective: f64::NAN,
+        status: Status(-199),
+        iterations: 0,
+    })
+}
+
+/// Phase 1 then phase 2 for one N and one start.
+fn solve_one(
+    spec: &OcSpec,
+    params: Params<f64>,
+    turns: i32,
+    r: &Reference,
+    tag: &str,
+) -> Result<OcSolution, String> {
+    let clock = Instant::now();
+    let dt = spec.interval;
+    let t_hi = spec.t_max.unwrap_or(T_FREE_MAX);
+    let t0 = r.duration().min(t_hi);
+    let m = ((t0 / dt).round() as usize).max(2);
+    let mut a = base(spec, params, turns, vec![1.0 / m as f64; m], vec![0.0; m]);
+    a.p_bounds = (dt, t_hi);
+    a.label = format!("{tag} N={turns} scaled grid M={m}");
+    let r = r.with_final_theta(a.theta_goal);
+    let xa0 = initial(&a, &r, t0);
+    let sa = run(&mut a, &xa0, spec);
+    if !sa.status.solved() {
+        return Err(format!("N={turns} {tag}: scaled grid {}", sa.status.name()));
+    }
+    let ta = a.total_time(&sa.x);
+    let mut rb = reference(&a, &sa.x);
+    let mut full = ((ta / dt - 1e-9).ceil() as usize).saturating_sub(1);
+    let mut best: Option<(Shooting, ipopt::Solution)> = None;
+    let mut iterations = 0;
+    for _ in 0..4 {
+        let upper = dt.min(t_hi - full as f64 * dt);
+        if upper < 1e-6 {
+            full = full.saturating_sub(1);
+            continue;
+        }
+        let mut av = vec![0.0; full];
+        av.push(1.0);
+        let mut bv = vec![dt; full];
+        bv.push(0.0);
+        let mut b = base(spec, params, turns, av, bv);
+        b.p_bounds = (1e-6, upper);
+        b.label = format!("{tag} N={turns} fixed grid {full}×{dt}+h");
+        let h0 = (rb.duration() - full as f64 * dt).clamp(1e-3, upper);
+        let xb0 = initial(&b, &rb, h0);
+        let sb = run(&mut b, &xb0, spec);
+        iterations += sb.iterations;
+        if !sb.status.solved() {
+            break;
+        }
+        let h = sb.x[b.time_param()];
+        rb = reference(&b, &sb.x);
+        let at_upper = h > upper - 1e-6 && upper >= dt;
+        let at_lower = h < 1e-5 && full > 0;
+        if best
+            .as_ref()
+            .map_or(true, |(_, bx)| sb.objective < bx.objective)
+        {
+            best = Some((b, sb));
+        }
+        if at_upper && spec.objective == Objective::Time {
+            full += 1;
+        } else if at_lower {
+            full -= 1;
+        } else {
+            break;
+        }
+    }
+    let (b, sb) = best.ok_or_else(|| format!("N={turns} {tag}: fixed grid did not converge"))?;
+    Ok(OcSolution {
+        max_defect: b.max_defect(&sb.x),
+        t: b.total_time(&sb.x),
+        e: b.energy(&sb.x),
+        status: sb.status,
+        iterations,
+        scaled_iterations: sa.iterations,
+        scaled_t: ta,
+        turns,
+        shooting: b,
+        x: sb.x,
+        wall_s: clock.elapsed().as_secs_f64(),
+    })
+}
+
+/// Solves `spec` from the reference flight `guess` (every N tried, every
+/// start), returning the best solution and one line per (N, start) tried.
+///
+/// # Errors
+/// Invalid parameters or options, or no converged solve.
+pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String>), OcError> {
+    let params = validate(spec)?;
+    let turns: Vec<i32> = match spec.turns {
+        Some(n) => vec![n],
+        None => {
+            let n = guess.turns();
+            (n - 1..=n + 1).collect()
+        }
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut best: Option<OcSolution> = None;
+    let mut log = Vec::new();
+    let mut failures = Vec::new();
+    for &n in &turns {
+        for j in 0..spec.starts {
+            let mut r = guess.clone();
+            if j > 0 {
+                for t in &mut r.tau {
+                    *t = (*t + rng.gen_range(-0.3..0.3)).clamp(-1.0, 1.0);
+                }
+            }
+            let tag = format!("start {}", j + 1);
+            match solve_one(spec, params, n, &r, &tag) {
+                Ok(s) => {
+                    log.push(format!(
+                        "N={n} {tag}: T = {:.4}, E = {:.4}, {} ({} + {} iterations, {:.1} s)",
+                        s.t,
+                        s.e,
+                        s.status.name(),
+                        s.scaled_iterations,
+                        s.iterations,
+                        s.wall_s
+                    ));
+                    if best.as_ref().map_or(true, |b| s.value() < b.value()) {
+                        best = Some(s);
+                    }
+                }
+                Err(e) => {
+                    log.push(e.clone());
+                    failures.push(e);
+                }
+            }
+        }
+    }
+    best.map(|b| (b, log))
+        .ok_or_else(|| OcError::Infeasible(failures.join("; ")))
+}
