@@ -7,6 +7,9 @@
 #   - Debian packages qemu-system-arm (the firmware runs under emulation) and
 #     binutils-arm-none-eabi (arm-none-eabi-size), with apt-get: this needs
 #     root, or sudo.
+#   - Debian package coinor-libipopt-dev (IPOPT 3.11 with MUMPS) for the
+#     optimal-control tests (`cargo test -p trainer --features oc`), run after
+#     the workspace tests when no extra arguments are given.
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +19,7 @@ rustup target add thumbv7em-none-eabihf
 missing=()
 command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+[ -e /usr/include/coin/IpStdCInterface.h ] || missing+=(coinor-libipopt-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ]; then
     apt=(apt-get)
@@ -32,3 +36,6 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 cargo test --workspace --release "$@"
+if [ $# -eq 0 ]; then
+  cargo test --release -p trainer --features oc --lib --test oc
+fi

@@ -201,6 +201,7 @@ mod with_ipopt {
             tol: a.tol,
             progress_every: 10,
             exact_hessian: !a.lbfgs,
+            target: None,
         };
         let (sol, log) = solve(&spec, &guess)?;
         let sh = &sol.shooting;

@@ -13,7 +13,8 @@
 //! The torque is piecewise constant on the RL's Δt = 0.5 grid, so the answer
 //! is a torque file for `glider simulate --torques`. T is free in two phases:
 //! 1. *scaled grid*: M intervals of length T/M with T a variable (smooth in
-//!    T; M = the guess's T/Δt rounded) — this finds the optimal T;
+//!    T; M = the guess's T/Δt rounded), at 10 RK4 substeps per interval (a
+//!    tenth of the cost) — this finds the optimal T and a warm start;
 //! 2. *fixed grid*: N = ⌈T/Δt⌉ − 1 intervals of exactly Δt and one final
 //!    interval of free length h ∈ (0, Δt], started from phase 1's solution
 //!    resampled onto the grid; if h ends at one of its bounds, N is moved by

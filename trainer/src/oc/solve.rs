@@ -11,6 +11,11 @@ use glider_core::{origin_start, Objective, ParamError, Params};
 use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
+/// RK4 substeps per interval of the scaled-grid phase, which only finds T
+/// and the warm start of the fixed-grid phase (at h = 0.05 RK4 is within
+/// 5e-9 of the 100-substep flight on a passive glide, 5e-4 on a tumbling one).
+const COARSE_SUBSTEPS: u32 = 10;
+
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
 
@@ -43,6 +48,9 @@ pub struct OcSpec {
     pub progress_every: usize,
     /// Exact Hessian (hyper-dual numbers) instead of IPOPT's L-BFGS.
     pub exact_hessian: bool,
+    /// Land at this (x_T, θ_T) instead of (100, π/4 + 2πN) (for checks with
+    /// a known answer; `turns` is then only a label).
+    pub target: Option<(f64, f64)>,
 }
 
 /// Why `glider oc` failed.
@@ -107,7 +115,7 @@ fn validate(spec: &OcSpec) -> Result<Params<f64>, OcError> {
     if let Some(t) = spec.t_max {
         if !(t.is_finite() && t > spec.interval) {
             return Err(OcError::Input(format!(
-                "--t-max must be finite and above one interval ({}), got {t}",
+                "no feasible number of intervals: --t-max {t} must be finite and above one interval ({})",
                 spec.interval
             )));
         }
@@ -143,8 +151,8 @@ fn base(spec: &OcSpec, params: Params<f64>, turns: i32, a: Vec<f64>, b: Vec<f64>
         b,
         p_bounds: (0.0, 0.0),
         start: origin_start(),
-        x_goal: 100.0,
-        theta_goal: theta_goal(turns),
+        x_goal: spec.target.map_or(100.0, |t| t.0),
+        theta_goal: spec.target.map_or(theta_goal(turns), |t| t.1),
         progress_every: spec.progress_every,
         label: String::new(),
     }
@@ -225,7 +233,8 @@ fn solve_one(
     let m = ((t0 / dt).round() as usize).max(2);
     let mut a = base(spec, params, turns, vec![1.0 / m as f64; m], vec![0.0; m]);
     a.p_bounds = (dt, t_hi);
-    a.label = format!("{tag} N={turns} scaled grid M={m}");
+    a.substeps = spec.substeps.min(COARSE_SUBSTEPS);
+    a.label = format!("{tag} N={turns} scaled grid M={m}, {} substeps", a.substeps);
     let r = r.with_final_theta(a.theta_goal);
     let xa0 = initial(&a, &r, t0);
     let sa = run(&mut a, &xa0, spec);
