@@ -315,4 +315,23 @@ fn bad_input_gives_one_error_line_and_exit_2() {
     refused(&["--turns", "many"], "--turns");
     refused(&["--t-max", "0.4"], "no feasible number of intervals");
     refused(&["--starts", "0"], "--starts");
+    // The target is out of reach in 30 time units: IPOPT proves the
+    // scaled-grid problem infeasible (about 250 iterations, seconds).
+    let policy = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../policies/energy-b0.1-r200.policy"
+    );
+    refused(
+        &[
+            "--objective",
+            "energy",
+            "--t-max",
+            "30",
+            "--turns",
+            "3",
+            "--guess",
+            policy,
+        ],
+        "no feasible landing found",
+    );
 }

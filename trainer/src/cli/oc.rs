@@ -18,7 +18,8 @@ pub struct OcArgs {
     /// Density ratio ρ* (> 0).
     #[arg(long, default_value_t = 200.0, allow_negative_numbers = true)]
     pub rho: f64,
-    /// Whole turns N in θ_T = π/4 + 2πN, or `auto`: the guess's N−1, N, N+1, best kept.
+    /// Whole turns N in θ_T = π/4 + 2πN, or `auto`: the guess's N−1, N, N+1 and
+    /// on past whichever end is best (at most 4 more), best kept.
     #[arg(long, default_value = "auto", allow_negative_numbers = true)]
     pub turns: String,
     /// Upper bound on the landing time T (default: free).
@@ -41,7 +42,7 @@ pub struct OcArgs {
     #[arg(long, default_value_t = glider_core::DEFAULT_SUBSTEPS)]
     pub substeps: u32,
     /// IPOPT iteration limit per solve.
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = 1000)]
     pub max_iter: i32,
     /// IPOPT tolerance.
     #[arg(long, default_value_t = 1e-8)]
@@ -52,6 +53,14 @@ pub struct OcArgs {
     /// Seed of the perturbed starts.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Instead of solving: fly DIR/torques.txt (DIR = --out, an earlier
+    /// solution) open-loop and the --compare policy closed-loop, nominal and
+    /// under log-normal noise on Ψ (σ = 0.1, 0.2, 0.4); writes DIR/robustness.csv.
+    #[arg(long, requires = "compare")]
+    pub robustness: bool,
+    /// Noise draws per σ for --robustness.
+    #[arg(long, default_value_t = 200)]
+    pub draws: usize,
     /// Output directory: torques.txt, trajectory.csv, summary.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -154,6 +163,9 @@ mod with_ipopt {
     }
 
     pub(super) fn run(a: OcArgs) -> Result<()> {
+        if a.robustness {
+            return robustness(&a);
+        }
         let clock = std::time::Instant::now();
         let turns = match a.turns.as_str() {
             "auto" => None,
@@ -332,6 +344,74 @@ mod with_ipopt {
                 100.0 * (f.t / sol.t - 1.0),
                 100.0 * (f.e / sol.e - 1.0),
             )?;
+        }
+        Ok(())
+    }
+
+    fn robustness(a: &OcArgs) -> Result<()> {
+        use rand::SeedableRng;
+        use trainer::oc::robust::{fly_policy, fly_schedule, lognormal_factors, spread, Landing};
+        let schedule = Schedule::from_file(&a.out.join("torques.txt"))?.0;
+        let policy_path = a
+            .compare
+            .as_ref()
+            .context("--robustness needs --compare POLICY")?;
+        let bytes = read_policy(policy_path)?;
+        if a.draws == 0 {
+            anyhow::bail!("--draws must be at least 1");
+        }
+        let mut rows = Vec::new();
+        let mut report = Vec::new();
+        for sigma in [0.0, 0.1, 0.2, 0.4] {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
+            let n = if sigma == 0.0 { 1 } else { a.draws };
+            let (mut oc, mut rl): (Vec<Landing>, Vec<Landing>) = (Vec::new(), Vec::new());
+            for d in 0..n {
+                let f = if sigma == 0.0 {
+                    [1.0; 6]
+                } else {
+                    lognormal_factors(&mut rng, sigma)
+                };
+                let o = fly_schedule(a.beta, a.rho, f, &schedule, a.substeps)
+                    .context("open-loop flight refused its parameters")?;
+                let p = fly_policy(bytes.as_bytes(), f).context("policy flight failed")?;
+                for (who, l) in [(0.0, &o), (1.0, &p)] {
+                    rows.push(vec![
+                        sigma,
+                        who,
+                        d as f64,
+                        l.x_t,
+                        l.theta_t_deg,
+                        l.t,
+                        l.e,
+                        f64::from(u8::from(l.outcome == glider_core::Outcome::Landed)),
+                    ]);
+                }
+                oc.push(o);
+                rl.push(p);
+            }
+            for (who, l) in [("OC open-loop", &oc), ("RL policy", &rl)] {
+                let s = spread(l);
+                report.push(format!(
+                    "sigma {sigma:.1} {who:12}: n = {:3}, landed {:5.1}%, |x_T-100| <= 1: {:5.1}%, <= 5: {:5.1}%, median |x_T-100| {:8.3}, p90 {:8.3}, median |theta_T-45| {:6.2} deg",
+                    s.n,
+                    100.0 * s.landed,
+                    100.0 * s.within_1,
+                    100.0 * s.within_5,
+                    s.median_dx,
+                    s.p90_dx,
+                    s.median_dtheta
+                ));
+            }
+        }
+        write_csv(
+            &a.out.join("robustness.csv"),
+            "sigma,policy,draw,x_t,theta_t_deg,T,E,landed",
+            &rows,
+        )?;
+        let mut out = std::io::stdout();
+        for l in &report {
+            writeln!(out, "{l}")?;
         }
         Ok(())
     }

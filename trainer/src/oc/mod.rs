@@ -32,6 +32,7 @@ pub mod hyper;
 pub mod ipopt;
 pub mod nlp;
 pub mod plot;
+pub mod robust;
 pub mod solve;
 
 pub use guess::Reference;

@@ -20,6 +20,18 @@ use super::hyper::Hyper;
 use super::ipopt::Nlp;
 use glider_core::{ground, height_above_ground, rk4_step, Objective, Params, Real, State};
 
+/// Bounds on the node states (x, y, θ, u, v, w): the task's −50 ≤ x ≤ 200
+/// and generous boxes elsewhere, so that no iterate can run off to a state
+/// where the model blows up.
+pub const STATE_BOX: [(f64, f64); 6] = [
+    (-50.0, 200.0),
+    (-200.0, 50.0),
+    (-1e19, 1e19),
+    (-20.0, 20.0),
+    (-20.0, 20.0),
+    (-20.0, 20.0),
+];
+
 /// Number of dual seeds per interval: 6 states, the torque, the length.
 pub const SEEDS: usize = 8;
 
@@ -183,6 +195,12 @@ impl Nlp for Shooting {
         let n = self.n();
         let mut lo = vec![-1e19; n];
         let mut hi = vec![1e19; n];
+        for k in 1..=self.intervals() {
+            for (i, b) in STATE_BOX.iter().enumerate() {
+                lo[self.node(k) + i] = b.0;
+                hi[self.node(k) + i] = b.1;
+            }
+        }
         for (i, v) in self.start.to_array().into_iter().enumerate() {
             lo[i] = v;
             hi[i] = v;

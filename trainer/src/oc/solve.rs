@@ -16,6 +16,9 @@ use std::time::Instant;
 /// 5e-9 of the 100-substep flight on a passive glide, 5e-4 on a tumbling one).
 const COARSE_SUBSTEPS: u32 = 10;
 
+/// With `turns: None`, how many N beyond the guess's N ± 1 may be tried.
+const AUTO_EXTRA_TURNS: usize = 4;
+
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
 
@@ -28,7 +31,8 @@ pub struct OcSpec {
     pub beta: f64,
     /// Density ratio ρ*.
     pub rho: f64,
-    /// Whole turns N in θ_T = π/4 + 2πN; `None`: try the guess's N − 1, N, N + 1.
+    /// Whole turns N in θ_T = π/4 + 2πN; `None`: the guess's N − 1, N, N + 1,
+    /// then on past whichever end is best (at most 4 more N).
     pub turns: Option<i32>,
     /// Upper bound on T (`None`: free).
     pub t_max: Option<f64>,
@@ -307,20 +311,22 @@ fn solve_one(
 /// Invalid parameters or options, or no converged solve.
 pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String>), OcError> {
     let params = validate(spec)?;
-    let turns: Vec<i32> = match spec.turns {
-        Some(n) => vec![n],
-        None => {
-            let n = guess.turns();
-            (n - 1..=n + 1).collect()
-        }
-    };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
     let mut best: Option<OcSolution> = None;
     let mut log = Vec::new();
     let mut failures = Vec::new();
-    for &n in &turns {
+    // Best objective per N tried (infinite where no start converged).
+    let mut tried: Vec<(i32, f64)> = Vec::new();
+    // `from`: the flight to start from (the guess, or the best solution so
+    // far when walking on past the guess's range).
+    let mut try_n = |n: i32, best: &mut Option<OcSolution>, from_best: bool| {
+        let mut value = f64::INFINITY;
+        let from = match (from_best, best.as_ref()) {
+            (true, Some(b)) => reference(&b.shooting, &b.x),
+            _ => guess.clone(),
+        };
         for j in 0..spec.starts {
-            let mut r = guess.clone();
+            let mut r = from.clone();
             if j > 0 {
                 for t in &mut r.tau {
                     *t = (*t + rng.gen_range(-0.3..0.3)).clamp(-1.0, 1.0);
@@ -338,13 +344,42 @@ pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String
                         s.iterations,
                         s.wall_s
                     ));
+                    value = value.min(s.value());
                     if best.as_ref().map_or(true, |b| s.value() < b.value()) {
-                        best = Some(s);
+                        *best = Some(s);
                     }
                 }
                 Err(e) => {
                     log.push(e.clone());
                     failures.push(e);
+                }
+            }
+        }
+        value
+    };
+    match spec.turns {
+        Some(n) => {
+            tried.push((n, try_n(n, &mut best, false)));
+        }
+        None => {
+            let g = guess.turns();
+            for n in (g - 1).max(0)..=g + 1 {
+                tried.push((n, try_n(n, &mut best, false)));
+            }
+            // Walk on while the best N is at an end of the range tried.
+            for _ in 0..AUTO_EXTRA_TURNS {
+                let (lo, hi) = (tried[0].0, tried[tried.len() - 1].0);
+                let arg = tried
+                    .iter()
+                    .filter(|t| t.1.is_finite())
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|t| t.0);
+                match arg {
+                    Some(n) if n == hi => tried.push((hi + 1, try_n(hi + 1, &mut best, true))),
+                    Some(n) if n == lo && lo > 0 => {
+                        tried.insert(0, (lo - 1, try_n(lo - 1, &mut best, true)))
+                    }
+                    _ => break,
                 }
             }
         }

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Re-creates results/oc/: the optimal landings of (β, ρ*) = (0.1, 200) next to
+# the committed policies (time; energy with T free, T ≤ 131, T ≤ 137), each
+# with its command, stdout and `/usr/bin/time`-style wall/CPU seconds.
+# Needs IPOPT (apt-get install coinor-libipopt-dev).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release -p trainer --features oc
+g=target/release/glider
+run() {
+  local dir=$1; shift
+  mkdir -p "$dir"
+  echo "glider $*" > "$dir/command.txt"
+  local t0 t1
+  t0=$(date +%s.%N)
+  "$g" "$@" 2> "$dir/progress.txt" | tee "$dir/stdout.txt"
+  t1=$(date +%s.%N)
+  echo "wall $(echo "$t1 - $t0" | bc) s" >> "$dir/stdout.txt"
+}
+run results/oc/time oc --objective time --compare policies/time-b0.1-r200.policy --out results/oc/time
+run results/oc/energy oc --objective energy --compare policies/energy-b0.1-r200.policy --out results/oc/energy
+run results/oc/energy-tmax131 oc --objective energy --t-max 131 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
+run results/oc/energy-tmax137 oc --objective energy --t-max 137 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
