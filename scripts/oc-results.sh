@@ -2,7 +2,8 @@
 # Re-creates results/oc/: the optimal landings of (β, ρ*) = (0.1, 200) next to
 # the committed policies (time; energy with T free, T ≤ 131, T ≤ 137), each
 # with its command, stdout and `/usr/bin/time`-style wall/CPU seconds.
-# Needs IPOPT (apt-get install coinor-libipopt-dev).
+# Needs IPOPT (apt-get install coinor-libipopt-dev). `scripts/oc-results.sh
+# bounded` re-runs only the two T-bounded energy solves.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release -p trainer --features oc
@@ -17,7 +18,10 @@ run() {
   t1=$(date +%s.%N)
   echo "wall $(echo "$t1 - $t0" | bc) s" >> "$dir/stdout.txt"
 }
-run results/oc/time oc --objective time --compare policies/time-b0.1-r200.policy --out results/oc/time
-run results/oc/energy oc --objective energy --compare policies/energy-b0.1-r200.policy --out results/oc/energy
-run results/oc/energy-tmax131 oc --objective energy --t-max 131 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
-run results/oc/energy-tmax137 oc --objective energy --t-max 137 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
+[ "${1:-}" = bounded ] || run results/oc/time oc --objective time --compare policies/time-b0.1-r200.policy --out results/oc/time
+[ "${1:-}" = bounded ] || run results/oc/energy oc --objective energy --compare policies/energy-b0.1-r200.policy --out results/oc/energy
+# Under a T bound `--turns auto` also tries N = 12, which flounders for the
+# full 1000 iterations there; the bounded runs fix N = 11 (N = 10 is worse at
+# T ≤ 131: see results/oc/README.md).
+run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
+run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
