@@ -11,6 +11,8 @@ pub mod eval;
 pub mod flight_meta;
 pub mod fsio;
 pub mod nn;
+#[cfg(feature = "oc")]
+pub mod oc;
 pub mod plot;
 pub mod pool;
 pub mod racer;

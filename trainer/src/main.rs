@@ -25,6 +25,8 @@ enum Command {
     Study(cli::study::StudyArgs),
     /// Fly a policy from many starts on perturbed models (paper Fig. 4).
     Robustness(cli::robustness::RobustnessArgs),
+    /// Optimal control with IPOPT (cargo feature `oc`): the fastest or cheapest landing.
+    Oc(cli::oc::OcArgs),
 }
 
 fn main() {
@@ -36,6 +38,7 @@ fn main() {
         Command::Eval(a) => cli::eval::run(a),
         Command::Study(a) => cli::study::run(a),
         Command::Robustness(a) => cli::robustness::run_cli(a),
+        Command::Oc(a) => cli::oc::run(a),
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what
