@@ -6,24 +6,14 @@
 //! draws.
 
 use glider_core::{
-    origin_start, wrap_angle, Closure, Episode, Objective, Outcome, Params, State, TaskConfig,
+    origin_start, wrap_angle, Closure, Episode, Objective, Outcome, Params, TaskConfig,
 };
-use policy_runtime::{DynController, PolicyView};
 use rand::Rng;
 
 /// The six log-normal factors (A, B, μ, ν, C_T, C_R) of one draw with
-/// relative standard deviation `sigma` (Box–Muller normals).
+/// relative standard deviation `sigma`, as `glider robustness` draws them.
 pub fn lognormal_factors<G: Rng>(rng: &mut G, sigma: f64) -> [f64; 6] {
-    let s2 = (1.0 + sigma * sigma).ln();
-    let s = s2.sqrt();
-    let mut f = [1.0; 6];
-    for v in &mut f {
-        let u1: f64 = 1.0 - rng.gen::<f64>();
-        let u2: f64 = rng.gen();
-        let z = (-2.0 * u1.ln()).sqrt() * (2.0 * core::f64::consts::PI * u2).cos();
-        *v = (-0.5 * s2 + s * z).exp();
-    }
-    f
+    std::array::from_fn(|_| crate::robustness::lognormal_factor(rng, sigma))
 }
 
 /// Where one flight ended.
@@ -80,19 +70,31 @@ pub fn fly_schedule(
 }
 
 /// Flies a policy file closed-loop (its mean action through
-/// policy-runtime, as `glider eval` does) on the body it records.
+/// policy-runtime, as `glider eval` and `glider robustness` do) on the body
+/// it records, from rest at the origin.
 pub fn fly_policy(bytes: &[u8], factors: [f64; 6]) -> Option<Landing> {
-    let view = PolicyView::from_bytes(bytes).ok()?;
-    let md = *view.metadata();
-    let mut ctl = DynController::new(view).ok()?;
-    let mut ep = episode(md.beta, md.rho, factors, md.substeps)?;
-    loop {
-        let s: State<f32> = ep.state().cast();
-        let a = ctl.action(&s) as f64;
-        if let Some(o) = ep.step(a).ok()?.outcome {
-            return Some(landing(&ep, o));
-        }
-    }
+    let f = crate::robustness::fly_perturbed(
+        bytes,
+        origin_start(),
+        factors,
+        crate::eval::Precision::F64,
+    )
+    .ok()?;
+    let outcome = [
+        Outcome::Landed,
+        Outcome::OutOfBounds,
+        Outcome::TimeLimit,
+        Outcome::NonFinite,
+    ]
+    .into_iter()
+    .find(|o| o.name() == f.outcome)?;
+    Some(Landing {
+        outcome,
+        x_t: f.x_t,
+        theta_t_deg: f.theta_t_deg,
+        t: f.t,
+        e: f.e,
+    })
 }
 
 /// Summary of a set of landings.

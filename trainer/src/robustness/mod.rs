@@ -510,6 +510,23 @@ fn fly_indexed(
     Ok((rec, p))
 }
 
+/// One flight of the policy in `bytes` from `start` with Ψ scaled by `xi`
+/// and no other disturbance: the flight a study makes for that draw.
+///
+/// # Errors
+/// A policy that cannot be flown.
+pub fn fly_perturbed(
+    bytes: &[u8],
+    start: State<f64>,
+    xi: [f64; 6],
+    precision: Precision,
+) -> Result<FlightRecord, RobustnessError> {
+    let pilot = Pilot::new(bytes)?;
+    let mut rng = flight_rng(0, 0, 0);
+    let nominal = Condition::model_noise(0.0);
+    Ok(pilot.fly(&nominal, start, xi, precision, &mut rng, None)?)
+}
+
 /// The result of a study.
 #[derive(Clone, Debug)]
 pub struct StudyResult {
