@@ -5,6 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::canonical::{pad_len, varint_len, Compare};
 use crate::crc::crc32;
 use crate::mlp::{forward_dyn, Arch, ArchError, ShapeError};
 
@@ -237,6 +238,32 @@ fn f32_view(bytes: &[u8]) -> Result<&[f32], DecodeError> {
     Ok(unsafe { core::slice::from_raw_parts(bytes.as_ptr().cast::<f32>(), bytes.len() / 4) })
 }
 
+/// Refuses a file that is not the one the encoder writes for its contents:
+/// a varint longer than its shortest form (`81 00` for 1), or padding other
+/// than the alignment rule's. Without this, one policy would have several
+/// encodings (and CRCs). [`DecodeError::Malformed`] if so.
+fn check_canonical(file: &FileIn<'_>, bytes: &[u8]) -> Result<(), DecodeError> {
+    let header = HeaderOut {
+        magic: file.magic,
+        version: file.version,
+        arch: &file.arch,
+        metadata: &file.metadata,
+        name: file.name,
+    };
+    // Fields 1–15 re-serialised must equal the file's first bytes.
+    let h = postcard::serialize_with_flavor(&header, Compare::new(bytes))
+        .map_err(|_| DecodeError::Malformed)?;
+    let params = file.params.len();
+    // The rest (pad length, pad, params length, params, CRC) has its
+    // shortest length only if both lengths are one-form varints; the whole
+    // file was consumed, so its length tells.
+    let canonical_len = h + 1 + file.pad.len() + varint_len(params) + params + 4;
+    if canonical_len != bytes.len() || file.pad.len() != pad_len(h, params) {
+        return Err(DecodeError::Malformed);
+    }
+    Ok(())
+}
+
 /// A validated policy whose sizes are known at run time, borrowing its
 /// parameters from the file's bytes (zero-copy).
 ///
@@ -286,6 +313,7 @@ impl<'a> PolicyView<'a> {
         if file.pad.len() > 3 || file.pad.iter().any(|&b| b != 0) {
             return Err(DecodeError::Malformed);
         }
+        check_canonical(&file, bytes)?;
         // The CRC is the last four bytes (no trailing bytes remain).
         let covered = &bytes[..bytes.len() - 4];
         let stored = u32::from_le_bytes(file.crc);
@@ -433,16 +461,6 @@ pub struct PolicyParts<'a> {
     pub name: &'a str,
 }
 
-/// Length in bytes of postcard's varint encoding of `n`.
-fn varint_len(mut n: usize) -> usize {
-    let mut len = 1;
-    while n >= 0x80 {
-        n >>= 7;
-        len += 1;
-    }
-    len
-}
-
 fn write_varint(mut n: usize, out: &mut [u8]) -> usize {
     let mut i = 0;
     while n >= 0x80 {
@@ -486,11 +504,10 @@ fn layout(parts: &PolicyParts<'_>) -> Result<Layout, EncodeError> {
             // The size flavour cannot fail and the header has no unsized sequences.
             .map_err(|_| EncodeError::WrongParamCount)?;
     let params_bytes = parts.arch.param_count() * 4;
-    // Offset of the first parameter byte with no padding: header, the pad
-    // field's one-byte length, the parameter block's varint length.
-    let unpadded = header + 1 + varint_len(params_bytes);
-    let pad = (4 - unpadded % 4) % 4;
-    let total = unpadded + pad + params_bytes + 4;
+    // Header, the pad field's one-byte length, the padding, the parameter
+    // block's varint length, the block, the CRC.
+    let pad = pad_len(header, params_bytes);
+    let total = header + 1 + pad + varint_len(params_bytes) + params_bytes + 4;
     Ok(Layout {
         header,
         pad,

@@ -112,6 +112,8 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+mod canonical;
+mod control;
 mod crc;
 mod format;
 pub mod mlp;
@@ -119,6 +121,7 @@ mod policy;
 #[cfg(feature = "std")]
 mod std_support;
 
+pub use control::{observation, squash};
 pub use crc::crc32;
 pub use format::{
     encode_into, encoded_len, DecodeError, EncodeError, Evaluation, Metadata, Objective,

@@ -1,7 +1,9 @@
 //! The const-generic policy a flight controller compiles in, and the glider
 //! controller built on it.
 
-use glider_core::{features, State, N_FEATURES};
+use glider_core::{State, N_FEATURES};
+
+use crate::control::{observation, squash};
 
 use crate::format::{DecodeError, Metadata, PolicyView};
 use crate::mlp::{dense_layer, standardise_into, Activation};
@@ -189,21 +191,33 @@ impl<'a, const H1: usize, const H2: usize, const H3: usize, const OUT: usize>
         &self.policy
     }
 
-    /// The observation the policy sees: `glider_core::features(state)`.
+    /// The observation the policy sees: [`observation`](crate::observation)
+    /// (`glider_core::features` of the f32 state).
     pub fn observation(state: &State<f32>) -> [f32; N_FEATURES] {
-        features(state)
+        observation(state)
     }
 
-    /// The policy mean `a` (output 0) for this state.
-    pub fn action(&self, state: &State<f32>) -> f32 {
-        let y = self.policy.forward(&features(state));
+    /// The policy mean `a` (output 0) for a raw (not yet standardised)
+    /// observation, as [`observation`](crate::observation) builds it.
+    pub fn action_from_observation(&self, obs: &[f32; N_FEATURES]) -> f32 {
+        let y = self.policy.forward(obs);
         // OUT > 0 is a compile-time property of `Policy`.
         y.first().copied().unwrap_or(0.0)
     }
 
+    /// The torque `τ = squash(a)` for a raw observation.
+    pub fn torque_from_observation(&self, obs: &[f32; N_FEATURES]) -> f32 {
+        squash(self.action_from_observation(obs))
+    }
+
+    /// The policy mean `a` (output 0) for this state.
+    pub fn action(&self, state: &State<f32>) -> f32 {
+        self.action_from_observation(&observation(state))
+    }
+
     /// The torque `τ = tanhf(a)`, in (−1, 1).
     pub fn torque(&self, state: &State<f32>) -> f32 {
-        libm::tanhf(self.action(state))
+        squash(self.action(state))
     }
 }
 

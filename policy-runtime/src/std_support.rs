@@ -6,7 +6,9 @@ use std::string::String;
 use std::vec;
 use std::vec::Vec;
 
-use glider_core::{features, State, N_FEATURES};
+use glider_core::{State, N_FEATURES};
+
+use crate::control::observation;
 
 use crate::format::{encode_into, encoded_len, EncodeError, Metadata, PolicyParts, PolicyView};
 use crate::mlp::{Arch, ShapeError};
@@ -140,9 +142,13 @@ impl<'a> DynController<'a> {
 
     /// All policy outputs for this state.
     pub fn outputs(&mut self, state: &State<f32>) -> &[f32] {
-        let obs = features(state);
+        self.outputs_from_observation(&observation(state))
+    }
+
+    /// All policy outputs for a raw observation.
+    pub fn outputs_from_observation(&mut self, obs: &[f32; N_FEATURES]) -> &[f32] {
         // Lengths were fixed from the architecture in `new`.
-        let r = self.view.forward(&obs, &mut self.scratch, &mut self.out);
+        let r = self.view.forward(obs, &mut self.scratch, &mut self.out);
         debug_assert!(r.is_ok());
         &self.out
     }
@@ -154,6 +160,6 @@ impl<'a> DynController<'a> {
 
     /// The torque `τ = tanhf(a)`.
     pub fn torque(&mut self, state: &State<f32>) -> f32 {
-        libm::tanhf(self.action(state))
+        crate::control::squash(self.action(state))
     }
 }

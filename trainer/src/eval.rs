@@ -173,10 +173,13 @@ fn fly_r<R: Real>(
     let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
     let mut rows = Vec::new();
     let outcome = loop {
-        let a = ctl.action(&ep.state().cast::<f32>());
+        // The controller of the policy file, the same function at both
+        // precisions: observation from the state rounded to f32, τ =
+        // tanhf(a) in f32; the body holds τ in its own precision.
+        let tau = ctl.torque(&ep.state().cast::<f32>());
         let mut r = row(ep.time(), ep.state(), 0.0).to_vec();
         let step = ep
-            .step(R::from_f64(a as f64))
+            .step_torque(R::from_f64(tau as f64))
             .map_err(|e| EvalError::Param(e.to_string()))?;
         r[7] = step.tau.to_f64();
         rows.push(r);

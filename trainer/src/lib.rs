@@ -7,6 +7,7 @@
 #![warn(missing_docs)]
 
 pub mod eval;
+pub mod export;
 pub mod nn;
 pub mod plot;
 pub mod pool;

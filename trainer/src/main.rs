@@ -23,6 +23,8 @@ enum Command {
     Eval(cli::eval::EvalArgs),
     /// Summarise training runs: time to the figure, learning curves.
     Study(cli::study::StudyArgs),
+    /// Write a policy file as a C array or a Rust static for firmware.
+    Export(cli::export::ExportArgs),
 }
 
 fn main() {
@@ -33,6 +35,7 @@ fn main() {
         Command::Train(a) => cli::train::run(a),
         Command::Eval(a) => cli::eval::run(a),
         Command::Study(a) => cli::study::run(a),
+        Command::Export(a) => cli::export::run(a),
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what

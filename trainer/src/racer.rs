@@ -964,16 +964,27 @@ impl Racer {
         self.memory.far as f64 / self.memory.total.max(1) as f64
     }
 
-    /// The network's (V, l, m) for one raw observation (training forward
-    /// pass; `None` before training starts).
-    pub fn outputs(&mut self, obs: &[f32; N_FEATURES]) -> Option<[f32; N_OUTPUTS]> {
+    /// The network's (V, l, m) for one raw observation (`None` before
+    /// training starts), computed as the flight controller computes its
+    /// action: `policy_runtime`'s standardisation and dense-layer kernel, so
+    /// that m is, bit for bit, the exported policy's action for this
+    /// observation.
+    pub fn outputs(&self, obs: &[f32; N_FEATURES]) -> Option<[f32; N_OUTPUTS]> {
         let norm = self.norm.as_ref()?;
-        let x = norm.apply(obs);
-        self.ensure_workers();
-        let w = &mut self.workers[0];
-        self.net.forward(&x, 1, &mut w.tape);
-        let o = w.tape.output();
-        Some([o[OUT_V], o[OUT_L], o[OUT_M]])
+        let mut x = norm.apply(obs).to_vec();
+        let mut y = Vec::new();
+        let last = self.net.n_layers() - 1;
+        for l in 0..=last {
+            let o = self.net.layer_offset(l);
+            let n_out = self.net.sizes[l + 1];
+            let params = &self.net.params[o..o + n_out * (x.len() + 1)];
+            y.clear();
+            y.resize(n_out, 0.0);
+            let act = (l < last).then_some(policy_runtime::Activation::Softsign);
+            policy_runtime::dense(params, &x, &mut y, act);
+            std::mem::swap(&mut x, &mut y);
+        }
+        Some([x[OUT_V], x[OUT_L], x[OUT_M]])
     }
 
     fn ensure_workers(&mut self) {
@@ -1015,7 +1026,9 @@ impl Racer {
         };
         let mut ret = 0.0;
         let outcome = loop {
-            let obs = ep.observe().map(|v| v as f32);
+            // The controller's observation (policy_runtime::observation):
+            // what the exported policy will see in flight, bit for bit.
+            let obs = policy_runtime::observation(ep.state());
             let sigma = self.sigma();
             let (v, l, m) = match self.outputs(&obs) {
                 Some(o) => (o[OUT_V] as f64, o[OUT_L] as f64, o[OUT_M] as f64),
@@ -1028,7 +1041,10 @@ impl Racer {
                 }
             };
             let a = (m + sigma * z) as f32;
-            let step = ep.step(a as f64).map_err(RacerError::Episode)?;
+            // The controller's squash: τ = tanhf(a) in f32, held by the
+            // f64 body as `τ as f64`.
+            let tau = policy_runtime::squash(a) as f64;
+            let step = ep.step_torque(tau).map_err(RacerError::Episode)?;
             let d = a as f64 - m;
             let q = v - 0.5 * pos(l) * (d * d - sigma * sigma);
             st.obs.push(obs);
@@ -1052,7 +1068,7 @@ impl Racer {
                 break o;
             }
         };
-        let fin = ep.observe().map(|v| v as f32);
+        let fin = policy_runtime::observation(ep.state());
         st.obs.push(fin);
         st.terminal = matches!(outcome, Outcome::Landed | Outcome::OutOfBounds);
         if !st.terminal {

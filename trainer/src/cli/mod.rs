@@ -1,5 +1,6 @@
 //! Subcommands of the `glider` binary, one module each.
 pub mod eval;
+pub mod export;
 pub mod plot;
 pub mod simulate;
 pub mod study;

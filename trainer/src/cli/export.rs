@@ -1,0 +1,46 @@
+//! `glider export`: a policy file as a C array or a Rust static.
+use anyhow::{Context, Result};
+use clap::Args;
+use std::io::Write as _;
+use std::path::PathBuf;
+use trainer::eval::read_policy;
+use trainer::export::{export_source, identifier, Format};
+
+/// Write a policy file as source code for firmware: a 4-byte-aligned C
+/// array or a Rust `static` with `#[repr(align(4))]`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The policy file.
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// `c` (a `.h`/`.c` array) or `rust` (a `.rs` static).
+    #[arg(long, value_enum)]
+    pub format: Format,
+    /// The source file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Runs `glider export`.
+///
+/// # Errors
+/// An unreadable or invalid policy file, I/O.
+pub fn run(a: ExportArgs) -> Result<()> {
+    let bytes = read_policy(&a.policy)?;
+    let stem = a
+        .policy
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let name = identifier(&stem, a.format);
+    let text = export_source(bytes.as_bytes(), a.format, &name)
+        .with_context(|| format!("{} is not a valid policy file", a.policy.display()))?;
+    std::fs::write(&a.out, text).with_context(|| format!("writing {}", a.out.display()))?;
+    writeln!(
+        std::io::stdout(),
+        "wrote {} ({} bytes as `{name}`)",
+        a.out.display(),
+        bytes.as_bytes().len()
+    )?;
+    Ok(())
+}
