@@ -16,6 +16,8 @@
 //! `policy-runtime`'s run-time-sized [`DynController`], the entry point the
 //! trainer uses (the firmware flies the compile-time-sized `Controller`).
 
+pub mod c_example;
+
 use glider_core::{origin_start, Episode, Objective, Params, State, TaskConfig};
 use policy_runtime::{
     encode, Activation, AlignedBytes, Arch, DynController, Metadata, PolicySpec, PolicyView,

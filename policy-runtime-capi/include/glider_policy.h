@@ -29,9 +29,14 @@
 #define GLIDER_MAX_HIDDEN_LAYERS 8
 
 /**
- * Longest policy name in bytes (the metadata's `name` holds it plus a NUL).
+ * Longest policy name in bytes.
  */
 #define GLIDER_MAX_NAME_LEN 64
+
+/**
+ * Bytes of [`GliderMetadata`]'s `name`: the longest name plus a NUL.
+ */
+#define GLIDER_NAME_BUF_LEN 65
 
 /**
  * 64-bit words of [`GliderPolicy`]'s storage.
@@ -44,7 +49,7 @@
 #define GLIDER_SIM_STORAGE_WORDS 32
 
 /**
- * `glider_sim_step`'s `*outcome` while the flight goes on.
+ * `GliderSimStatus.outcome` while the flight goes on.
  */
 #define GLIDER_OUTCOME_FLYING 0
 
@@ -170,11 +175,6 @@ typedef uint32_t GliderStatus;
 #endif // __cplusplus
 
 /**
- * What the policy was trained for and how it flew when exported.
- */
-typedef struct GliderMetadata GliderMetadata;
-
-/**
  * Caller-owned storage for one validated policy (384 bytes, 8-byte
  * aligned). Filled by `glider_policy_validate`; it borrows the blob, which
  * must stay where it is, unchanged, while the policy is used (a blob in
@@ -224,6 +224,65 @@ typedef struct GliderArch {
    */
   size_t scratch_len;
 } GliderArch;
+
+/**
+ * What the policy was trained for and how it flew when exported.
+ */
+typedef struct GliderMetadata {
+  /**
+   * Aspect ratio β.
+   */
+  double beta;
+  /**
+   * Density ratio ρ*.
+   */
+  double rho;
+  /**
+   * 0 time-optimal, 1 energy-optimal.
+   */
+  uint32_t objective;
+  /**
+   * RK4 substeps per control interval.
+   */
+  uint32_t substeps;
+  /**
+   * Control interval Δt.
+   */
+  double dt;
+  /**
+   * Seed of the training run.
+   */
+  uint64_t seed;
+  /**
+   * Gradient steps of training.
+   */
+  uint64_t training_steps;
+  /**
+   * 1 if the stored evaluation below is present, else 0 (and the four
+   * values are 0).
+   */
+  uint32_t has_eval;
+  /**
+   * Evaluation: landing x_T.
+   */
+  double eval_x_t;
+  /**
+   * Evaluation: landing angle θ_T in degrees, in [0, 360).
+   */
+  double eval_theta_t_deg;
+  /**
+   * Evaluation: landing time T.
+   */
+  double eval_t;
+  /**
+   * Evaluation: energy E.
+   */
+  double eval_e;
+  /**
+   * The policy's name, UTF-8, NUL-terminated.
+   */
+  char name[GLIDER_NAME_BUF_LEN];
+} GliderMetadata;
 
 /**
  * A body state in f32 (the plant's variables).

@@ -8,7 +8,7 @@ use glider_core::{State, N_FEATURES};
 use policy_runtime::{observation, squash, Activation, PolicyView};
 
 use crate::status::{decode_status, GliderStatus};
-use crate::{GLIDER_MAX_HIDDEN_LAYERS, GLIDER_MAX_NAME_LEN};
+use crate::{GLIDER_MAX_HIDDEN_LAYERS, GLIDER_NAME_BUF_LEN};
 
 /// 64-bit words of [`GliderPolicy`]'s storage.
 pub const GLIDER_POLICY_STORAGE_WORDS: usize = 48;
@@ -86,7 +86,7 @@ pub struct GliderMetadata {
     /// Evaluation: energy E.
     pub eval_e: f64,
     /// The policy's name, UTF-8, NUL-terminated.
-    pub name: [c_char; GLIDER_MAX_NAME_LEN + 1],
+    pub name: [c_char; GLIDER_NAME_BUF_LEN],
 }
 
 /// A body state in f32 (the plant's variables).
@@ -305,7 +305,7 @@ pub unsafe extern "C" fn glider_policy_metadata(
         return GliderStatus::NullPointer;
     }
     let m = view.metadata();
-    let mut name = [0 as c_char; GLIDER_MAX_NAME_LEN + 1];
+    let mut name = [0 as c_char; GLIDER_NAME_BUF_LEN];
     // At most 64 bytes (validated), so the last byte stays NUL.
     for (d, &b) in name.iter_mut().zip(view.name().as_bytes()) {
         *d = b as c_char;

@@ -44,8 +44,13 @@ pub const GLIDER_N_FEATURES: usize = 7;
 /// Most hidden layers a policy may have.
 pub const GLIDER_MAX_HIDDEN_LAYERS: usize = 8;
 
-/// Longest policy name in bytes (the metadata's `name` holds it plus a NUL).
+/// Longest policy name in bytes.
 pub const GLIDER_MAX_NAME_LEN: usize = 64;
+
+/// Bytes of [`GliderMetadata`]'s `name`: the longest name plus a NUL.
+pub const GLIDER_NAME_BUF_LEN: usize = 65;
+
+const _: () = assert!(GLIDER_NAME_BUF_LEN == GLIDER_MAX_NAME_LEN + 1);
 
 /// This library's version, `"MAJOR.MINOR.PATCH"`, NUL-terminated, static.
 #[no_mangle]

@@ -1,0 +1,110 @@
+//! The C example (`firmware/c-example/`) links `policy-runtime-capi`,
+//! embeds each committed policy as a C array from `glider export`, and flies
+//! the closed loop: built with `cc` on the host and with `arm-none-eabi-gcc`
+//! for QEMU `mps2-an386`, its torques and landing equal the host's (Rust,
+//! `DynController`) bit for bit. A corrupt blob is refused with its status,
+//! never a crash.
+//!
+//! The QEMU tests need `qemu-system-arm` and `arm-none-eabi-gcc`
+//! (scripts/test.sh installs them); `GLIDER_SKIP_QEMU=1` skips them.
+
+use host_tests::c_example::{arm_gcc_required, build_c_example, CTarget};
+use host_tests::{
+    committed_policies, flight_differences, host_policy_flight, parse_flight, qemu_required,
+    run_qemu, workspace_root, CORTEX_M4,
+};
+use std::path::Path;
+use std::process::Command;
+use std::time::Duration;
+
+const TIMEOUT: Duration = Duration::from_secs(120);
+
+/// (code, stdout) of the example for `policy` on `target`.
+fn fly(name: &str, policy: &Path, target: CTarget, corrupt_at: Option<usize>) -> (i32, String) {
+    let exe = build_c_example(name, policy, target, corrupt_at).unwrap_or_else(|e| panic!("{e}"));
+    match target {
+        CTarget::Host => {
+            let out = Command::new(&exe).output().expect("run the C example");
+            (
+                out.status.code().unwrap_or(-1),
+                String::from_utf8_lossy(&out.stdout).into_owned(),
+            )
+        }
+        CTarget::Mps2An386 => {
+            let run = run_qemu(&exe, CORTEX_M4, TIMEOUT).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!run.timed_out, "QEMU timed out:\n{}", run.stdout);
+            (run.code.unwrap_or(-1), run.stdout)
+        }
+    }
+}
+
+/// The trained policies under `policies/` (not the firmware's test policy).
+fn trained_policies() -> Vec<std::path::PathBuf> {
+    let dir = workspace_root().join("policies");
+    committed_policies()
+        .into_iter()
+        .filter(|p| p.starts_with(&dir))
+        .collect()
+}
+
+fn flies_the_committed_policies(target: CTarget) {
+    let policies = trained_policies();
+    assert_eq!(policies.len(), 2, "the time and the energy policy");
+    for policy in &policies {
+        let stem = policy.file_stem().unwrap().to_string_lossy().into_owned();
+        let (code, stdout) = fly(&format!("{target:?}-{stem}"), policy, target, None);
+        assert_eq!(code, 0, "{target:?} {stem}:\n{stdout}");
+        let device = parse_flight(&stdout).unwrap_or_else(|e| panic!("{e}\n{stdout}"));
+        let host = host_policy_flight(&std::fs::read(policy).unwrap()).unwrap();
+        let diff = flight_differences(&device, &host);
+        assert!(
+            diff.is_empty(),
+            "{target:?} {stem}: C and host differ:\n{}",
+            diff.join("\n")
+        );
+        assert!(device.taus.len() > 200, "{stem}: a whole flight");
+        assert_eq!(device.landing.outcome, "landed");
+        eprintln!(
+            "{target:?} {stem}: {} torques and the landing equal the host's bit for bit",
+            device.taus.len()
+        );
+    }
+}
+
+#[test]
+fn c_example_on_the_host_flies_the_committed_policies_bit_for_bit() {
+    flies_the_committed_policies(CTarget::Host);
+}
+
+#[test]
+fn c_example_on_qemu_flies_the_committed_policies_bit_for_bit() {
+    let test = "c_example_on_qemu_flies_the_committed_policies_bit_for_bit";
+    if qemu_required(test) && arm_gcc_required(test) {
+        flies_the_committed_policies(CTarget::Mps2An386);
+    }
+}
+
+/// Byte 200 lies in the parameter block: the CRC no longer matches.
+fn refuses_a_corrupt_blob(target: CTarget) {
+    let policy = &trained_policies()[0];
+    let (code, stdout) = fly(&format!("{target:?}-corrupt"), policy, target, Some(200));
+    assert_eq!(code, 2, "{target:?}:\n{stdout}");
+    assert!(
+        stdout.contains("ERROR 6 policy file checksum mismatch"),
+        "{target:?}:\n{stdout}"
+    );
+    assert!(!stdout.contains("TAU"));
+}
+
+#[test]
+fn c_example_on_the_host_refuses_a_corrupt_blob() {
+    refuses_a_corrupt_blob(CTarget::Host);
+}
+
+#[test]
+fn c_example_on_qemu_refuses_a_corrupt_blob() {
+    let test = "c_example_on_qemu_refuses_a_corrupt_blob";
+    if qemu_required(test) && arm_gcc_required(test) {
+        refuses_a_corrupt_blob(CTarget::Mps2An386);
+    }
+}
