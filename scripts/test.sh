@@ -5,7 +5,8 @@
 # It installs (only what is missing):
 #   - the Rust target thumbv7em-none-eabihf (rustup; the firmware tests build for it)
 #   - Debian packages qemu-system-arm (the firmware runs under emulation) and
-#     binutils-arm-none-eabi (arm-none-eabi-size), with apt-get: this needs
+#     binutils-arm-none-eabi (arm-none-eabi-size), gcc-arm-none-eabi and
+#     libnewlib-arm-none-eabi (the C example), with apt-get: this needs
 #     root, or sudo.
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
 set -euo pipefail
@@ -16,6 +17,10 @@ rustup target add thumbv7em-none-eabihf
 missing=()
 command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
+# The C example (firmware/c-example): arm-none-eabi-gcc with newlib for QEMU,
+# the host's cc for the same C test on the host.
+command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi libnewlib-arm-none-eabi)
+command -v cc >/dev/null || missing+=(gcc libc6-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ]; then
     apt=(apt-get)
