@@ -58,6 +58,11 @@ static int fail(int code, GliderStatus st) {
     return code;
 }
 
+void glider_c_blob(const uint8_t **blob, size_t *len) {
+    *blob = GLIDER_BLOB;
+    *len = sizeof GLIDER_BLOB;
+}
+
 int glider_c_flight(void) {
     const uint8_t *blob = GLIDER_BLOB;
     size_t len = sizeof GLIDER_BLOB;
