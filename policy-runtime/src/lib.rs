@@ -112,6 +112,8 @@
 #[cfg(feature = "std")]
 extern crate std;
 
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+mod arm_kernel;
 mod canonical;
 mod control;
 mod crc;

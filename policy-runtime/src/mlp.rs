@@ -273,8 +273,12 @@ fn dot(mut acc: f32, w: &[f32], x: &[f32]) -> f32 {
 }
 
 /// Output neurons per block of the dense kernel.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 const ROWS: usize = 8;
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+use crate::arm_kernel::{dot_rows, ROWS};
 /// Unrolling of the input loop of [`dot_rows`].
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 const UNROLL: usize = 4;
 
 /// `ROWS` rows at once: `acc[r]` plus the dot product of row `r` of `w` and
@@ -284,6 +288,7 @@ const UNROLL: usize = 4;
 /// interleaving of the independent rows differs, so every `acc[r]` gets the
 /// bits `dot` would give it. Each `x[i]` is loaded once for `ROWS`
 /// multiply-accumulates.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 #[inline(always)]
 fn dot_rows(acc: [f32; ROWS], w: &[f32], x: &[f32]) -> [f32; ROWS] {
     let n = x.len();
