@@ -7,8 +7,11 @@
 #   * instructions per multiply-accumulate of the dense layers;
 #   * flash and RAM of the flight image (arm-none-eabi-size, peak stack).
 #
-# Usage: scripts/measure-firmware.sh            (the committed test policy)
-#        GLIDER_POLICY=/abs/file.glpf scripts/measure-firmware.sh
+# Usage: scripts/measure-firmware.sh   (both shipped sizes: the committed
+#        7-64-64-64-1 time policy and the 7-128-128-128-1 test policy; writes
+#        FIGURES.md with a summary table and each one's details)
+#        GLIDER_POLICY=/abs/file.glpf FIGURES_MD=/abs/out.md scripts/measure-firmware.sh
+#        (one policy)
 # Needs: cargo, the thumbv7em-none-eabihf target, qemu-system-arm (>= 7.2),
 # binutils-arm-none-eabi. Writes its logs under target/firmware-measure/.
 set -euo pipefail
@@ -18,6 +21,48 @@ FW=$ROOT/firmware/qemu-cortex-m4
 OUT_MD=${FIGURES_MD:-$FW/FIGURES.md}
 WORK=$ROOT/target/firmware-measure
 mkdir -p "$WORK"
+
+if [ -z "${GLIDER_POLICY:-}" ]; then
+  # Both sizes, one after the other, then one file.
+  GLIDER_POLICY=$ROOT/policies/time-b0.1-r200.policy FIGURES_MD=$WORK/figures-64.md "$0"
+  GLIDER_POLICY=$FW/policies/test-7x128x128x128x1.glpf FIGURES_MD=$WORK/figures-128.md "$0"
+  row() { # $1 = label, $2 = pattern of the row in the per-policy files
+    printf '| %s | %s | %s |\n' "$1" \
+      "$(grep -F "$2" "$WORK/figures-64.md" | head -1 | awk -F'|' '{gsub(/[ *]/, "", $(NF-1)); print $(NF-1)}')" \
+      "$(grep -F "$2" "$WORK/figures-128.md" | head -1 | awk -F'|' '{gsub(/[ *]/, "", $(NF-1)); print $(NF-1)}')"
+  }
+  per_step_us() { # instructions at 168 MHz, one instruction per cycle (a bound, not a measurement)
+    awk -v n="$1" 'BEGIN { printf "%.1f", n / 168 }'
+  }
+  CTL64=$(grep -F "one controller step" "$WORK/figures-64.md" | awk -F'|' '{gsub(/ /, "", $(NF-1)); print $(NF-1)}')
+  CTL128=$(grep -F "one controller step" "$WORK/figures-128.md" | awk -F'|' '{gsub(/ /, "", $(NF-1)); print $(NF-1)}')
+  {
+    echo "# Firmware figures (Cortex-M4F, QEMU mps2-an386)"
+    echo
+    echo "Reproduce with \`scripts/measure-firmware.sh\` (writes this file). Summary of the two"
+    echo "measurements below: the committed policies' size (7→64→64→64→1, \`policies/time-b0.1-r200.policy\`;"
+    echo "the energy policy has the same shape) and the 7→128→128→128→1 test policy."
+    echo
+    echo "| | 7→64→64→64→1 (shipped) | 7→128→128→128→1 (test) |"
+    echo "|---|---|---|"
+    row "multiply-accumulates per forward pass" "multiply-accumulates of the dense layers"
+    row "instructions, one forward pass" "one forward pass"
+    row "instructions, one controller step (state → torque)" "one controller step"
+    row "**instructions per MAC, dense-layer kernel**" "instructions per MAC, dense-layer kernel"
+    row "instructions per MAC, whole forward pass" "instructions per MAC, whole forward pass"
+    echo "| time per controller step at 168 MHz, from the instruction count (not cycles: one instruction per cycle assumed) | $(per_step_us "$CTL64") µs | $(per_step_us "$CTL128") µs |"
+    row "flash of the flight image (bytes)" "flash: .text"
+    row "static RAM (bytes)" "static RAM"
+    row "peak stack over a flight (bytes)" "peak stack, whole flight"
+    row "peak stack, measurement image (bytes)" "peak stack, measurement image"
+    echo
+    sed 's/^# Firmware figures.*/# 7→64→64→64→1: the committed time policy/; s/^## /### /' "$WORK/figures-64.md"
+    echo
+    sed 's/^# Firmware figures.*/# 7→128→128→128→1: the test policy/; s/^## /### /' "$WORK/figures-128.md"
+  } >"$OUT_MD"
+  cat "$OUT_MD"
+  exit 0
+fi
 
 for tool in qemu-system-arm arm-none-eabi-size arm-none-eabi-nm arm-none-eabi-objdump awk; do
   command -v "$tool" >/dev/null || { echo "error: $tool not found (apt-get install -y qemu-system-arm binutils-arm-none-eabi)" >&2; exit 1; }

@@ -103,8 +103,10 @@
 //! 7→128→128→1 ≈ 3.94 µs (29.0 µs), 7→128→128→128→1 ≈ 7.40 µs (55.1 µs),
 //! ≈ 6.9 µs through [`forward_dyn`]. The kernel runs eight output neurons
 //! side by side, eight independent add chains, while each neuron keeps the
-//! fixed summation order. On a Cortex-M4F it executes 2.66 instructions per
-//! multiply-accumulate (`firmware/qemu-cortex-m4/FIGURES.md`).
+//! fixed summation order. On hard-float ARM an inline-assembly inner loop
+//! (`vldmia` + chained `vmla.f32`, four rows at a time) executes 1.74
+//! instructions per multiply-accumulate on a Cortex-M4F for 7→128³→1, 2.03
+//! for the committed 7→64³→1 policies (`firmware/qemu-cortex-m4/FIGURES.md`).
 #![no_std]
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]

@@ -19,14 +19,14 @@
 //! The kernel computes eight (`ROWS`) output neurons at a time, each with its own
 //! accumulator summed in the order above (the interleaving of independent
 //! neurons does not change any neuron's bits), so each input is loaded once
-//! per eight multiply-accumulates. On `thumbv7em-none-eabihf` the inner
-//! loop is a `vldr` and a `vmla.f32` per multiply-accumulate, plus one
-//! `vldr` per input and one address add per row and four inputs (about 2.7 executed
-//! instructions per multiply-accumulate for a 128-wide layer, down from 3.5
-//! one row at a time; `firmware/qemu-cortex-m4/FIGURES.md`). ARMv7 `VMLA`
-//! is the *chained* multiply-accumulate — the product is rounded before the
-//! add, unlike the fused `VFMA` — so it gives the same bits as the host's
-//! separate `mulss`/`addss`.
+//! per eight multiply-accumulates. On hard-float ARM (`thumbv7em-none-eabihf`)
+//! the block is four neurons and the inner loop is inline assembly
+//! (`arm_kernel.rs`): per row and four inputs one `vldmia` and four
+//! `vmla.f32`, 1.74 executed instructions per multiply-accumulate for
+//! 7→128³→1 (2.66 with the compiler's loop; `firmware/qemu-cortex-m4/FIGURES.md`).
+//! ARMv7 `VMLA` is the *chained* multiply-accumulate — the product is rounded
+//! before the add, unlike the fused `VFMA` — so it gives the same bits as the
+//! host's separate `mulss`/`addss`.
 
 use serde::{Deserialize, Serialize};
 
