@@ -136,10 +136,65 @@ enum GliderStatus
    */
   GLIDER_STATUS_NON_FINITE = 12,
   /**
+   * A standardisation scale is zero, negative or subnormal.
+   */
+  GLIDER_STATUS_INVALID_SCALE = 13,
+  /**
+   * A mean, weight or bias is subnormal.
+   */
+  GLIDER_STATUS_SUBNORMAL_PARAM = 14,
+  /**
+   * A parameter's magnitude exceeds the format's limit.
+   */
+  GLIDER_STATUS_PARAM_TOO_LARGE = 15,
+  /**
+   * A layer's pre-activations could overflow for an accepted state.
+   */
+  GLIDER_STATUS_MAY_OVERFLOW = 16,
+  /**
+   * The aspect ratio β is not in (0, 1].
+   */
+  GLIDER_STATUS_INVALID_BETA = 17,
+  /**
+   * The density ratio ρ* is not finite and positive.
+   */
+  GLIDER_STATUS_INVALID_RHO = 18,
+  /**
+   * The control interval Δt is out of range.
+   */
+  GLIDER_STATUS_INVALID_DT = 19,
+  /**
+   * The RK4 substeps are out of range.
+   */
+  GLIDER_STATUS_INVALID_SUBSTEPS = 20,
+  /**
+   * The stored evaluation has an impossible value.
+   */
+  GLIDER_STATUS_INVALID_EVALUATION = 21,
+  /**
    * A defect of the policy file this version of the C ABI has no own code
    * for (a newer `policy-runtime` error).
    */
   GLIDER_STATUS_OTHER_DECODE_ERROR = 31,
+  /**
+   * A state (or observation) component is NaN or infinite; no torque was
+   * computed.
+   */
+  GLIDER_STATUS_NON_FINITE_STATE = 32,
+  /**
+   * A state (or observation) component is beyond ±10⁶
+   * (`policy_runtime::STATE_LIMIT`); no torque was computed.
+   */
+  GLIDER_STATUS_STATE_OUT_OF_RANGE = 33,
+  /**
+   * The policy's action came out non-finite (unreachable for a validated
+   * policy and an accepted state); no torque is written.
+   */
+  GLIDER_STATUS_NON_FINITE_ACTION = 34,
+  /**
+   * A refused state this version of the C ABI has no own code for.
+   */
+  GLIDER_STATUS_OTHER_STATE_ERROR = 63,
   /**
    * A required pointer is NULL.
    */
@@ -441,7 +496,10 @@ GliderStatus glider_policy_metadata(const struct GliderPolicy *policy, struct Gl
 /**
  * The controller step: the torque τ for the body state `*state` (f32),
  * exactly `policy_runtime`'s controller (observation, standardisation,
- * forward pass, `tanhf`). Writes `*torque` only on success.
+ * forward pass, `tanhf`). Writes `*torque` only on success; a state with a
+ * NaN/infinite component or one beyond ±10⁶ gets
+ * `GLIDER_STATUS_NON_FINITE_STATE` / `GLIDER_STATUS_STATE_OUT_OF_RANGE`
+ * and no torque (the caller decides what to command instead).
  *
  * # Safety
  * `policy` and `state` are NULL or valid for reads; `scratch` is NULL or

@@ -5,9 +5,9 @@ use core::ffi::c_char;
 use core::mem::{align_of, size_of};
 
 use glider_core::{State, N_FEATURES};
-use policy_runtime::{observation, squash, Activation, PolicyView};
+use policy_runtime::{check_state, observation, squash, Activation, PolicyView, StateError};
 
-use crate::status::{decode_status, GliderStatus};
+use crate::status::{decode_status, state_status, GliderStatus};
 use crate::{GLIDER_MAX_HIDDEN_LAYERS, GLIDER_NAME_BUF_LEN};
 
 /// 64-bit words of [`GliderPolicy`]'s storage.
@@ -356,6 +356,17 @@ unsafe fn step(
     if scratch_len_ < need {
         return GliderStatus::ScratchTooSmall;
     }
+    // The range `policy_runtime::Controller` accepts (its value checks
+    // guarantee a finite action inside it).
+    if obs.iter().any(|v| !v.is_finite()) {
+        return state_status(&StateError::NonFinite);
+    }
+    if obs
+        .iter()
+        .any(|v| abs_bits(*v) > policy_runtime::STATE_LIMIT)
+    {
+        return state_status(&StateError::OutOfRange);
+    }
     // SAFETY: `scratch` points to at least `need` writable f32 (caller).
     let buf = unsafe { core::slice::from_raw_parts_mut(scratch, need) };
     let (work, out) = buf.split_at_mut(view.arch().scratch_len());
@@ -363,14 +374,25 @@ unsafe fn step(
         // Unreachable: the lengths were taken from the architecture.
         return GliderStatus::ScratchTooSmall;
     }
+    let a = out[0];
+    if !a.is_finite() {
+        return state_status(&StateError::NonFiniteAction);
+    }
     // SAFETY: `torque` is non-NULL and writable (caller).
-    unsafe { torque.write(squash(out[0])) };
+    unsafe { torque.write(squash(a)) };
     GliderStatus::Ok
+}
+
+fn abs_bits(v: f32) -> f32 {
+    f32::from_bits(v.to_bits() & 0x7fff_ffff)
 }
 
 /// The controller step: the torque τ for the body state `*state` (f32),
 /// exactly `policy_runtime`'s controller (observation, standardisation,
-/// forward pass, `tanhf`). Writes `*torque` only on success.
+/// forward pass, `tanhf`). Writes `*torque` only on success; a state with a
+/// NaN/infinite component or one beyond ±10⁶ gets
+/// `GLIDER_STATUS_NON_FINITE_STATE` / `GLIDER_STATUS_STATE_OUT_OF_RANGE`
+/// and no torque (the caller decides what to command instead).
 ///
 /// # Safety
 /// `policy` and `state` are NULL or valid for reads; `scratch` is NULL or
@@ -393,6 +415,9 @@ pub unsafe extern "C" fn glider_controller_torque(
     }
     // SAFETY: `state` is non-NULL and readable (caller).
     let s: State<f32> = unsafe { state.read() }.into();
+    if let Err(e) = check_state(&s) {
+        return state_status(&e);
+    }
     // SAFETY: forwarded caller contract.
     unsafe { step(view, &observation(&s), scratch, scratch_len, torque) }
 }
@@ -420,6 +445,11 @@ pub unsafe extern "C" fn glider_controller_torque_f64(
     }
     // SAFETY: `state` is non-NULL and readable (caller).
     let s: State<f64> = unsafe { state.read() }.into();
+    // Checked after the rounding to f32 (an f64 beyond f32's range rounds
+    // to an infinity and is refused as not finite).
+    if let Err(e) = check_state(&s.cast::<f32>()) {
+        return state_status(&e);
+    }
     // SAFETY: forwarded caller contract.
     unsafe { step(view, &observation(&s), scratch, scratch_len, torque) }
 }

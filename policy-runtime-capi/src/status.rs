@@ -2,7 +2,7 @@
 
 use core::ffi::c_char;
 
-use policy_runtime::DecodeError;
+use policy_runtime::{DecodeError, StateError};
 
 /// What a C ABI call did. `GLIDER_STATUS_OK` (0) is success; 1–31 are the
 /// policy file's defects (one per `policy_runtime::DecodeError`), 32–63 a
@@ -36,9 +36,38 @@ pub enum GliderStatus {
     Misaligned = 11,
     /// A parameter is NaN or infinite.
     NonFinite = 12,
+    /// A standardisation scale is zero, negative or subnormal.
+    InvalidScale = 13,
+    /// A mean, weight or bias is subnormal.
+    SubnormalParam = 14,
+    /// A parameter's magnitude exceeds the format's limit.
+    ParamTooLarge = 15,
+    /// A layer's pre-activations could overflow for an accepted state.
+    MayOverflow = 16,
+    /// The aspect ratio β is not in (0, 1].
+    InvalidBeta = 17,
+    /// The density ratio ρ* is not finite and positive.
+    InvalidRho = 18,
+    /// The control interval Δt is out of range.
+    InvalidDt = 19,
+    /// The RK4 substeps are out of range.
+    InvalidSubsteps = 20,
+    /// The stored evaluation has an impossible value.
+    InvalidEvaluation = 21,
     /// A defect of the policy file this version of the C ABI has no own code
     /// for (a newer `policy-runtime` error).
     OtherDecodeError = 31,
+    /// A state (or observation) component is NaN or infinite; no torque was
+    /// computed.
+    NonFiniteState = 32,
+    /// A state (or observation) component is beyond ±10⁶
+    /// (`policy_runtime::STATE_LIMIT`); no torque was computed.
+    StateOutOfRange = 33,
+    /// The policy's action came out non-finite (unreachable for a validated
+    /// policy and an accepted state); no torque is written.
+    NonFiniteAction = 34,
+    /// A refused state this version of the C ABI has no own code for.
+    OtherStateError = 63,
     /// A required pointer is NULL.
     NullPointer = 64,
     /// The `scratch` buffer is shorter than `glider_policy_scratch_len`.
@@ -72,13 +101,33 @@ pub fn decode_status(e: &DecodeError) -> GliderStatus {
         DecodeError::ArchitectureMismatch => GliderStatus::ArchitectureMismatch,
         DecodeError::Misaligned => GliderStatus::Misaligned,
         DecodeError::NonFinite { .. } => GliderStatus::NonFinite,
+        DecodeError::InvalidScale { .. } => GliderStatus::InvalidScale,
+        DecodeError::SubnormalParam { .. } => GliderStatus::SubnormalParam,
+        DecodeError::ParamTooLarge { .. } => GliderStatus::ParamTooLarge,
+        DecodeError::MayOverflow { .. } => GliderStatus::MayOverflow,
+        DecodeError::InvalidBeta => GliderStatus::InvalidBeta,
+        DecodeError::InvalidRho => GliderStatus::InvalidRho,
+        DecodeError::InvalidDt => GliderStatus::InvalidDt,
+        DecodeError::InvalidSubsteps => GliderStatus::InvalidSubsteps,
+        DecodeError::InvalidEvaluation => GliderStatus::InvalidEvaluation,
         _ => GliderStatus::OtherDecodeError,
+    }
+}
+
+/// The status for a state the controller refuses: the one mapping from
+/// `policy_runtime::StateError` to the C ABI.
+pub fn state_status(e: &StateError) -> GliderStatus {
+    match e {
+        StateError::NonFinite => GliderStatus::NonFiniteState,
+        StateError::OutOfRange => GliderStatus::StateOutOfRange,
+        StateError::NonFiniteAction => GliderStatus::NonFiniteAction,
+        _ => GliderStatus::OtherStateError,
     }
 }
 
 impl GliderStatus {
     /// Every status, in code order (for tests and tables).
-    pub const ALL: [GliderStatus; 21] = [
+    pub const ALL: [GliderStatus; 34] = [
         GliderStatus::Ok,
         GliderStatus::Truncated,
         GliderStatus::BadMagic,
@@ -92,7 +141,20 @@ impl GliderStatus {
         GliderStatus::ArchitectureMismatch,
         GliderStatus::Misaligned,
         GliderStatus::NonFinite,
+        GliderStatus::InvalidScale,
+        GliderStatus::SubnormalParam,
+        GliderStatus::ParamTooLarge,
+        GliderStatus::MayOverflow,
+        GliderStatus::InvalidBeta,
+        GliderStatus::InvalidRho,
+        GliderStatus::InvalidDt,
+        GliderStatus::InvalidSubsteps,
+        GliderStatus::InvalidEvaluation,
         GliderStatus::OtherDecodeError,
+        GliderStatus::NonFiniteState,
+        GliderStatus::StateOutOfRange,
+        GliderStatus::NonFiniteAction,
+        GliderStatus::OtherStateError,
         GliderStatus::NullPointer,
         GliderStatus::ScratchTooSmall,
         GliderStatus::NotAController,
@@ -122,6 +184,21 @@ impl GliderStatus {
             }
             GliderStatus::Misaligned => "policy blob is not 4-byte aligned in memory\0",
             GliderStatus::NonFinite => "a policy parameter is not finite\0",
+            GliderStatus::InvalidScale => {
+                "a standardisation scale is zero, negative or subnormal\0"
+            }
+            GliderStatus::SubnormalParam => "a policy parameter is subnormal\0",
+            GliderStatus::ParamTooLarge => "a policy parameter is too large\0",
+            GliderStatus::MayOverflow => "a layer of the policy could overflow\0",
+            GliderStatus::InvalidBeta => "the policy's aspect ratio is not in (0, 1]\0",
+            GliderStatus::InvalidRho => "the policy's density ratio is not finite and positive\0",
+            GliderStatus::InvalidDt => "the policy's control interval is out of range\0",
+            GliderStatus::InvalidSubsteps => "the policy's RK4 substeps are out of range\0",
+            GliderStatus::InvalidEvaluation => "the policy's stored evaluation is invalid\0",
+            GliderStatus::NonFiniteState => "a state component is not finite; no torque\0",
+            GliderStatus::StateOutOfRange => "a state component is beyond 1e6; no torque\0",
+            GliderStatus::NonFiniteAction => "the policy's action is not finite; no torque\0",
+            GliderStatus::OtherStateError => "state refused (reason without its own code)\0",
             GliderStatus::OtherDecodeError => {
                 "policy file rejected (defect without its own code)\0"
             }

@@ -91,6 +91,18 @@ fn every_decode_error_has_its_documented_status() {
         let msg = unsafe { std::ffi::CStr::from_ptr(glider_status_message(code)) };
         assert!(!msg.to_bytes().is_empty());
     }
+    for (e, status, code) in [
+        (StateError::NonFinite, GliderStatus::NonFiniteState, 32),
+        (StateError::OutOfRange, GliderStatus::StateOutOfRange, 33),
+        (
+            StateError::NonFiniteAction,
+            GliderStatus::NonFiniteAction,
+            34,
+        ),
+    ] {
+        assert_eq!(state_status(&e), status, "{e:?}");
+        assert_eq!(status as u32, code, "{e:?}");
+    }
     // Codes are distinct.
     let mut codes: Vec<u32> = GliderStatus::ALL.iter().map(|s| *s as u32).collect();
     codes.dedup();
@@ -270,7 +282,7 @@ fn controller_step_is_the_runtime_controllers() {
             w: 0.2 * (t * 1.3).cos(),
         };
         let s32 = s64.cast::<f32>();
-        let want = ctl.torque(&s32);
+        let want = ctl.torque(&s32).unwrap();
         let c32 = GliderState {
             x: s32.x,
             y: s32.y,
@@ -318,6 +330,49 @@ fn controller_step_is_the_runtime_controllers() {
         assert_eq!(st, GliderStatus::Ok);
         assert_eq!(tau_obs.to_bits(), want.to_bits());
     }
+    // Refused states: no torque written, the controller's StateError.
+    for (bad, status) in [
+        (f32::NAN, GliderStatus::NonFiniteState),
+        (f32::INFINITY, GliderStatus::NonFiniteState),
+        (2.0e6, GliderStatus::StateOutOfRange),
+    ] {
+        let s = GliderState {
+            theta: bad,
+            ..GliderState::default()
+        };
+        let mut tau = 7.0f32;
+        let st = unsafe {
+            glider_controller_torque(&*p, &s, scratch.as_mut_ptr(), scratch.len(), &mut tau)
+        };
+        assert_eq!(st, status);
+        assert_eq!(tau, 7.0);
+        assert_eq!(
+            state_status(&ctl.torque(&s.into()).unwrap_err()),
+            status,
+            "the same refusal as the Rust controller"
+        );
+        let mut obs = [0.5f32; 7];
+        obs[3] = bad;
+        let st = unsafe {
+            glider_controller_torque_from_observation(
+                &*p,
+                obs.as_ptr(),
+                scratch.as_mut_ptr(),
+                scratch.len(),
+                &mut tau,
+            )
+        };
+        assert_eq!(st, status);
+    }
+    let big = GliderStateF64 {
+        x: 1.0e300,
+        ..GliderStateF64::default()
+    };
+    let mut tau = 7.0f32;
+    let st = unsafe {
+        glider_controller_torque_f64(&*p, &big, scratch.as_mut_ptr(), scratch.len(), &mut tau)
+    };
+    assert_eq!(st, GliderStatus::NonFiniteState);
     // Misuse.
     let s = GliderState::default();
     let mut tau = 0.0f32;

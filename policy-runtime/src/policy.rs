@@ -7,6 +7,7 @@ use crate::control::{observation, squash};
 
 use crate::format::{DecodeError, Metadata, PolicyView};
 use crate::mlp::{dense_layer, standardise_into, Activation};
+use crate::state::{check_state, StateError};
 
 /// A validated policy whose sizes are fixed at compile time:
 /// `IN → H1 → H2 → H3 → OUT`, where a hidden width of 0 means "no such
@@ -199,25 +200,58 @@ impl<'a, const H1: usize, const H2: usize, const H3: usize, const OUT: usize>
 
     /// The policy mean `a` (output 0) for a raw (not yet standardised)
     /// observation, as [`observation`](crate::observation) builds it.
-    pub fn action_from_observation(&self, obs: &[f32; N_FEATURES]) -> f32 {
+    ///
+    /// # Errors
+    /// [`StateError::NonFinite`] or [`StateError::OutOfRange`] for an
+    /// observation component that is not finite or beyond
+    /// ±[`STATE_LIMIT`](crate::STATE_LIMIT); [`StateError::NonFiniteAction`]
+    /// as for [`Controller::action`].
+    pub fn action_from_observation(&self, obs: &[f32; N_FEATURES]) -> Result<f32, StateError> {
+        if obs.iter().any(|v| !v.is_finite()) {
+            return Err(StateError::NonFinite);
+        }
+        if obs.iter().any(|v| libm::fabsf(*v) > crate::STATE_LIMIT) {
+            return Err(StateError::OutOfRange);
+        }
         let y = self.policy.forward(obs);
         // OUT > 0 is a compile-time property of `Policy`.
-        y.first().copied().unwrap_or(0.0)
+        let a = y.first().copied().unwrap_or(f32::NAN);
+        if a.is_finite() {
+            Ok(a)
+        } else {
+            Err(StateError::NonFiniteAction)
+        }
     }
 
     /// The torque `τ = squash(a)` for a raw observation.
-    pub fn torque_from_observation(&self, obs: &[f32; N_FEATURES]) -> f32 {
-        squash(self.action_from_observation(obs))
+    ///
+    /// # Errors
+    /// As [`Controller::action_from_observation`].
+    pub fn torque_from_observation(&self, obs: &[f32; N_FEATURES]) -> Result<f32, StateError> {
+        self.action_from_observation(obs).map(squash)
     }
 
     /// The policy mean `a` (output 0) for this state.
-    pub fn action(&self, state: &State<f32>) -> f32 {
+    ///
+    /// # Errors
+    /// [`StateError::NonFinite`] or [`StateError::OutOfRange`] for a state
+    /// with a component that is not finite or beyond ±[`STATE_LIMIT`](crate::STATE_LIMIT)
+    /// (`crate::STATE_LIMIT`); [`StateError::NonFiniteAction`] if the
+    /// action is not finite (unreachable for a validated policy and an
+    /// accepted state). No action is computed for a refused state.
+    pub fn action(&self, state: &State<f32>) -> Result<f32, StateError> {
+        check_state(state)?;
         self.action_from_observation(&observation(state))
     }
 
-    /// The torque `τ = tanhf(a)`, in (−1, 1).
-    pub fn torque(&self, state: &State<f32>) -> f32 {
-        squash(self.action(state))
+    /// The torque `τ = squash(a) = tanhf(a)`, finite and in [−1, 1]
+    /// (strictly inside for |a| below ≈ 9, where `tanhf` rounds to ±1).
+    ///
+    /// # Errors
+    /// As [`Controller::action`]: the caller decides what to command
+    /// instead (hold the last torque, or zero).
+    pub fn torque(&self, state: &State<f32>) -> Result<f32, StateError> {
+        self.action(state).map(squash)
     }
 }
 

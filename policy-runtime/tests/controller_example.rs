@@ -97,14 +97,14 @@ fn worked_controller_example_gives_the_documented_bits() {
     // Hidden pre-activations 1.097622 (0x3f8c7ee1), 0.12637374
     // (0x3e01681e); softsign 0.5232697 (0x3f05f501), 0.11219521
     // (0x3de5c69a); output a = 0.6230142, torque tanhf(a) = 0.5532232.
-    let a = ctl.action_from_observation(&obs);
+    let a = ctl.action_from_observation(&obs).unwrap();
     assert_eq!(a.to_bits(), 0x3f1f_7ddc);
-    let tau = ctl.torque(&s32);
+    let tau = ctl.torque(&s32).unwrap();
     assert_eq!(tau.to_bits(), 0x3f0d_a009);
     assert_eq!(tau.to_bits(), squash(a).to_bits());
     // The run-time-sized controller and the f64 state give the same bits.
     let mut dynctl = DynController::new(PolicyView::from_bytes(file.as_bytes()).unwrap()).unwrap();
-    assert_eq!(dynctl.torque(&s.cast()).to_bits(), 0x3f0d_a009);
+    assert_eq!(dynctl.torque(&s.cast()).unwrap().to_bits(), 0x3f0d_a009);
 }
 
 #[test]
@@ -116,11 +116,14 @@ fn committed_time_policy_at_the_example_state() {
     let file = AlignedBytes::read(path).unwrap();
     let ctl = Controller::<64, 64, 64, 1>::from_bytes(file.as_bytes()).unwrap();
     let s = example_state();
-    let a = ctl.action(&s.cast());
+    let a = ctl.action(&s.cast()).unwrap();
     assert_eq!(a.to_bits(), 0xc086_c1e0, "a = {a}");
-    assert_eq!(ctl.torque(&s.cast()).to_bits(), 0xbf7f_e32f);
+    assert_eq!(ctl.torque(&s.cast()).unwrap().to_bits(), 0xbf7f_e32f);
     // With the f64 features rounded (the rule training used before) the
     // action differs in its last bits.
     let rounded = glider_core::features(&s).map(|v| v as f32);
-    assert_eq!(ctl.action_from_observation(&rounded).to_bits(), 0xc086_c1de);
+    assert_eq!(
+        ctl.action_from_observation(&rounded).unwrap().to_bits(),
+        0xc086_c1de
+    );
 }

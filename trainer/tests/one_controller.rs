@@ -76,8 +76,11 @@ fn rollout_actions_are_the_exported_controllers() {
     for s in states() {
         let obs = observation(&s);
         let m = r.outputs(&obs).unwrap()[OUT_M];
-        let a = ctl.action(&s.cast::<f32>());
+        let a = ctl.action(&s.cast::<f32>()).unwrap();
         assert_eq!(m.to_bits(), a.to_bits(), "state {s:?}");
-        assert_eq!(squash(m).to_bits(), ctl.torque(&s.cast::<f32>()).to_bits());
+        assert_eq!(
+            squash(m).to_bits(),
+            ctl.torque(&s.cast::<f32>()).unwrap().to_bits()
+        );
     }
 }
