@@ -21,6 +21,7 @@ command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
 # the host's cc for the same C test on the host.
 command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi libnewlib-arm-none-eabi)
 command -v cc >/dev/null || missing+=(gcc libc6-dev)
+command -v c++ >/dev/null || missing+=(g++)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ]; then
     apt=(apt-get)

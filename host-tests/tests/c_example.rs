@@ -108,3 +108,39 @@ fn c_example_on_qemu_refuses_a_corrupt_blob() {
         refuses_a_corrupt_blob(CTarget::Mps2An386);
     }
 }
+
+/// The generated header is valid C++ too (`extern "C"`, `enum : uint32_t`):
+/// flight stacks like PX4 and ArduPilot are C++.
+#[test]
+fn header_compiles_as_c_plus_plus() {
+    let dir = host_tests::c_example::c_target_dir();
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = dir.join("header_check.cpp");
+    std::fs::write(
+        &src,
+        "#include \"glider_policy.h\"\n\
+         static_assert(sizeof(GliderPolicy) == 8 * GLIDER_POLICY_STORAGE_WORDS, \"storage\");\n\
+         int main() { GliderPolicy p; GliderStatus s = glider_policy_validate(nullptr, 0, &p);\n\
+                      return s == GLIDER_STATUS_NULL_POINTER ? 0 : 1; }\n",
+    )
+    .unwrap();
+    let include = workspace_root().join("policy-runtime-capi").join("include");
+    let out = Command::new("c++")
+        .args([
+            "-std=c++11",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-fsyntax-only",
+            "-I",
+        ])
+        .arg(&include)
+        .arg(&src)
+        .output()
+        .expect("c++ (scripts/test.sh installs g++)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
