@@ -9,7 +9,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
 
 const CONFIG: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 1\nthreads = 1\n";
-const STEPS: &str = "80000";
+// Long enough that the run outlasts the kills and aborts below also on an
+// idle machine (with 80000 it sometimes finished after 3 of the 4 aborts the
+// test asserts, 2 runs out of 3 in the issue-16 worktree).
+const STEPS: &str = "240000";
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-kill-{}-{name}", std::process::id()));
