@@ -5,7 +5,8 @@
 # It installs (only what is missing):
 #   - the Rust target thumbv7em-none-eabihf (rustup; the firmware tests build for it)
 #   - Debian packages qemu-system-arm (the firmware runs under emulation) and
-#     binutils-arm-none-eabi (arm-none-eabi-size), with apt-get: this needs
+#     binutils-arm-none-eabi (arm-none-eabi-size), gcc-arm-none-eabi and
+#     libnewlib-arm-none-eabi (the C example), with apt-get: this needs
 #     root, or sudo.
 #   - Debian package coinor-libipopt-dev (IPOPT 3.11 with MUMPS) for the
 #     optimal-control tests (`cargo test -p trainer --features oc`), run after
@@ -20,6 +21,11 @@ missing=()
 command -v qemu-system-arm >/dev/null || missing+=(qemu-system-arm)
 command -v arm-none-eabi-size >/dev/null || missing+=(binutils-arm-none-eabi)
 [ -e /usr/include/coin/IpStdCInterface.h ] || missing+=(coinor-libipopt-dev)
+# The C example (firmware/c-example): arm-none-eabi-gcc with newlib for QEMU,
+# the host's cc for the same C test on the host.
+command -v arm-none-eabi-gcc >/dev/null || missing+=(gcc-arm-none-eabi libnewlib-arm-none-eabi)
+command -v cc >/dev/null || missing+=(gcc libc6-dev)
+command -v c++ >/dev/null || missing+=(g++)
 if [ ${#missing[@]} -gt 0 ]; then
   if [ "$(id -u)" -eq 0 ]; then
     apt=(apt-get)

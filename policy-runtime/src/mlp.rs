@@ -19,14 +19,14 @@
 //! The kernel computes eight (`ROWS`) output neurons at a time, each with its own
 //! accumulator summed in the order above (the interleaving of independent
 //! neurons does not change any neuron's bits), so each input is loaded once
-//! per eight multiply-accumulates. On `thumbv7em-none-eabihf` the inner
-//! loop is a `vldr` and a `vmla.f32` per multiply-accumulate, plus one
-//! `vldr` per input and one address add per row and four inputs (about 2.7 executed
-//! instructions per multiply-accumulate for a 128-wide layer, down from 3.5
-//! one row at a time; `firmware/qemu-cortex-m4/FIGURES.md`). ARMv7 `VMLA`
-//! is the *chained* multiply-accumulate — the product is rounded before the
-//! add, unlike the fused `VFMA` — so it gives the same bits as the host's
-//! separate `mulss`/`addss`.
+//! per eight multiply-accumulates. On hard-float ARM (`thumbv7em-none-eabihf`)
+//! the block is four neurons and the inner loop is inline assembly
+//! (`arm_kernel.rs`): per row and four inputs one `vldmia` and four
+//! `vmla.f32`, 1.74 executed instructions per multiply-accumulate for
+//! 7→128³→1 (2.66 with the compiler's loop; `firmware/qemu-cortex-m4/FIGURES.md`).
+//! ARMv7 `VMLA` is the *chained* multiply-accumulate — the product is rounded
+//! before the add, unlike the fused `VFMA` — so it gives the same bits as the
+//! host's separate `mulss`/`addss`.
 
 use serde::{Deserialize, Serialize};
 
@@ -273,8 +273,12 @@ fn dot(mut acc: f32, w: &[f32], x: &[f32]) -> f32 {
 }
 
 /// Output neurons per block of the dense kernel.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 const ROWS: usize = 8;
+#[cfg(all(target_arch = "arm", target_abi = "eabihf"))]
+use crate::arm_kernel::{dot_rows, ROWS};
 /// Unrolling of the input loop of [`dot_rows`].
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 const UNROLL: usize = 4;
 
 /// `ROWS` rows at once: `acc[r]` plus the dot product of row `r` of `w` and
@@ -284,6 +288,7 @@ const UNROLL: usize = 4;
 /// interleaving of the independent rows differs, so every `acc[r]` gets the
 /// bits `dot` would give it. Each `x[i]` is loaded once for `ROWS`
 /// multiply-accumulates.
+#[cfg(not(all(target_arch = "arm", target_abi = "eabihf")))]
 #[inline(always)]
 fn dot_rows(acc: [f32; ROWS], w: &[f32], x: &[f32]) -> [f32; ROWS] {
     let n = x.len();

@@ -1,7 +1,9 @@
 //! The const-generic policy a flight controller compiles in, and the glider
 //! controller built on it.
 
-use glider_core::{features, State, N_FEATURES};
+use glider_core::{State, N_FEATURES};
+
+use crate::control::{observation, squash};
 
 use crate::format::{DecodeError, Metadata, PolicyView};
 use crate::mlp::{dense_layer, standardise_into, Activation};
@@ -190,9 +192,43 @@ impl<'a, const H1: usize, const H2: usize, const H3: usize, const OUT: usize>
         &self.policy
     }
 
-    /// The observation the policy sees: `glider_core::features(state)`.
+    /// The observation the policy sees: [`observation`](crate::observation)
+    /// (`glider_core::features` of the f32 state).
     pub fn observation(state: &State<f32>) -> [f32; N_FEATURES] {
-        features(state)
+        observation(state)
+    }
+
+    /// The policy mean `a` (output 0) for a raw (not yet standardised)
+    /// observation, as [`observation`](crate::observation) builds it.
+    ///
+    /// # Errors
+    /// [`StateError::NonFinite`] or [`StateError::OutOfRange`] for an
+    /// observation component that is not finite or beyond
+    /// ±[`STATE_LIMIT`](crate::STATE_LIMIT); [`StateError::NonFiniteAction`]
+    /// as for [`Controller::action`].
+    pub fn action_from_observation(&self, obs: &[f32; N_FEATURES]) -> Result<f32, StateError> {
+        if obs.iter().any(|v| !v.is_finite()) {
+            return Err(StateError::NonFinite);
+        }
+        if obs.iter().any(|v| libm::fabsf(*v) > crate::STATE_LIMIT) {
+            return Err(StateError::OutOfRange);
+        }
+        let y = self.policy.forward(obs);
+        // OUT > 0 is a compile-time property of `Policy`.
+        let a = y.first().copied().unwrap_or(f32::NAN);
+        if a.is_finite() {
+            Ok(a)
+        } else {
+            Err(StateError::NonFiniteAction)
+        }
+    }
+
+    /// The torque `τ = squash(a)` for a raw observation.
+    ///
+    /// # Errors
+    /// As [`Controller::action_from_observation`].
+    pub fn torque_from_observation(&self, obs: &[f32; N_FEATURES]) -> Result<f32, StateError> {
+        self.action_from_observation(obs).map(squash)
     }
 
     /// The policy mean `a` (output 0) for this state.
@@ -205,24 +241,17 @@ impl<'a, const H1: usize, const H2: usize, const H3: usize, const OUT: usize>
     /// accepted state). No action is computed for a refused state.
     pub fn action(&self, state: &State<f32>) -> Result<f32, StateError> {
         check_state(state)?;
-        let y = self.policy.forward(&features(state));
-        // OUT > 0 is a compile-time property of `Policy`.
-        let a = y.first().copied().unwrap_or(f32::NAN);
-        if a.is_finite() {
-            Ok(a)
-        } else {
-            Err(StateError::NonFiniteAction)
-        }
+        self.action_from_observation(&observation(state))
     }
 
-    /// The torque `τ = tanhf(a)`, finite and in [−1, 1] (strictly inside for
-    /// |a| below ≈ 9, where `tanhf` rounds to ±1).
+    /// The torque `τ = squash(a) = tanhf(a)`, finite and in [−1, 1]
+    /// (strictly inside for |a| below ≈ 9, where `tanhf` rounds to ±1).
     ///
     /// # Errors
     /// As [`Controller::action`]: the caller decides what to command
     /// instead (hold the last torque, or zero).
     pub fn torque(&self, state: &State<f32>) -> Result<f32, StateError> {
-        self.action(state).map(libm::tanhf)
+        self.action(state).map(squash)
     }
 }
 

@@ -8,6 +8,7 @@
 
 pub mod checkpoint;
 pub mod eval;
+pub mod export;
 pub mod flight_meta;
 pub mod fsio;
 pub mod nn;

@@ -27,6 +27,8 @@ enum Command {
     Robustness(cli::robustness::RobustnessArgs),
     /// Optimal control with IPOPT (cargo feature `oc`): the fastest or cheapest landing.
     Oc(cli::oc::OcArgs),
+    /// Write a policy file as a C array or a Rust static for firmware.
+    Export(cli::export::ExportArgs),
 }
 
 fn main() {
@@ -39,6 +41,7 @@ fn main() {
         Command::Study(a) => cli::study::run(a),
         Command::Robustness(a) => cli::robustness::run_cli(a),
         Command::Oc(a) => cli::oc::run(a),
+        Command::Export(a) => cli::export::run(a),
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what

@@ -18,10 +18,10 @@ pub mod report;
 
 use crate::eval::{EvalError, Precision};
 use glider_core::{
-    features, height_above_ground, training_start, wrap_angle, Closure, Episode, Objective,
-    Outcome, Params, Real, State, TaskConfig, N_FEATURES,
+    height_above_ground, training_start, wrap_angle, Closure, Episode, Objective, Outcome, Params,
+    Real, State, TaskConfig, N_FEATURES,
 };
-use policy_runtime::PolicyView;
+use policy_runtime::{check_state, observation, squash, PolicyView, StateError};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -427,7 +427,15 @@ impl<'a> Pilot<'a> {
             if let Some(p) = path.as_deref_mut() {
                 p.push((ep.state().x.to_f64(), ep.state().y.to_f64()));
             }
-            let mut obs = features(&ep.state().cast::<f32>());
+            // The policy file's controller (policy-runtime): the state is
+            // range-checked and rounded to f32, observed, run through the
+            // network, squashed by tanhf; only the disturbances sit between.
+            let s32 = ep.state().cast::<f32>();
+            check_state(&s32).map_err(|why| EvalError::State {
+                t: ep.time().to_f64(),
+                why,
+            })?;
+            let mut obs = observation(&s32);
             if cond.obs_noise > 0.0 {
                 for (o, &sc) in obs.iter_mut().zip(scale) {
                     let z: f64 = StandardNormal.sample(rng);
@@ -439,6 +447,12 @@ impl<'a> Pilot<'a> {
                 .forward(&obs, &mut scratch, &mut out)
                 .map_err(EvalError::Shape)?;
             let mut a = out[0];
+            if !a.is_finite() {
+                return Err(EvalError::State {
+                    t: ep.time().to_f64(),
+                    why: StateError::NonFiniteAction,
+                });
+            }
             if cond.delay > 0 {
                 pending.push_back(a);
                 a = if pending.len() > cond.delay as usize {
@@ -447,14 +461,13 @@ impl<'a> Pilot<'a> {
                     0.0
                 };
             }
-            let step = if levels > 0.0 {
-                let tau = R::from_f64(a as f64).tanh().to_f64();
-                let q = ((tau + 1.0) * 0.5 * levels).round() / levels * 2.0 - 1.0;
-                ep.step_torque(R::from_f64(q))
-            } else {
-                ep.step(R::from_f64(a as f64))
+            let mut tau = squash(a) as f64;
+            if levels > 0.0 {
+                tau = ((tau + 1.0) * 0.5 * levels).round() / levels * 2.0 - 1.0;
             }
-            .map_err(|e| EvalError::Param(e.to_string()))?;
+            let step = ep
+                .step_torque(R::from_f64(tau))
+                .map_err(|e| EvalError::Param(e.to_string()))?;
             if let Some(o) = step.outcome {
                 break o;
             }
