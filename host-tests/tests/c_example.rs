@@ -49,7 +49,10 @@ fn trained_policies() -> Vec<std::path::PathBuf> {
 
 fn flies_the_committed_policies(target: CTarget) {
     let policies = trained_policies();
-    assert!(policies.len() >= 2, "the time and the energy policy at least");
+    assert!(
+        policies.len() >= 2,
+        "the time and the energy policy at least"
+    );
     for policy in &policies {
         let stem = policy.file_stem().unwrap().to_string_lossy().into_owned();
         let (code, stdout) = fly(&format!("{target:?}-{stem}"), policy, target, None);

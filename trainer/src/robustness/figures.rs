@@ -6,6 +6,7 @@ use super::{Condition, FlightRecord, Path2};
 use crate::plot::render::{render, Figure};
 use crate::plot::PlotError;
 use glider_core::ground;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -158,13 +159,34 @@ fn path_bounds(paths: &[&[(f64, f64)]]) -> (f64, f64, f64, f64) {
     b
 }
 
+/// An x–y chart with axes and mesh covering the bounds `b` = (x_min,
+/// x_max, y_min, y_max), widened to the origin, the target and the recess.
+fn xy_chart<'a, DB: DrawingBackend>(
+    root: &'a DrawingArea<DB, Shift>,
+    title: &str,
+    b: (f64, f64, f64, f64),
+) -> Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
+    let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("x")
+        .y_desc("y")
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(chart)
+}
+
 /// Draws the ground y_G(x) over [x0, x1] in `chart`.
 fn draw_ground<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        '_,
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
     x0: f64,
     x1: f64,
 ) -> Result<(), String> {
@@ -234,21 +256,8 @@ impl Figure for EnvelopesFigure<'_> {
             }
         }
         let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
-        let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
         {
-            let mut chart = ChartBuilder::on(root)
-                .caption(title, ("sans-serif", 20))
-                .margin(12)
-                .x_label_area_size(40)
-                .y_label_area_size(50)
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc("x")
-                .y_desc("y")
-                .draw()
-                .map_err(|e| e.to_string())?;
+            let mut chart = xy_chart(root, title, b)?;
             // Widest spread first so that the narrower ones stay visible.
             let mut order: Vec<usize> = (0..conditions.len()).collect();
             order.sort_by(|&a, &b| conditions[b].sigma.total_cmp(&conditions[a].sigma));
@@ -319,21 +328,8 @@ impl Figure for StartsFigure<'_> {
         let refs: Vec<&[(f64, f64)]> = paths.iter().map(|p| p.as_slice()).collect();
         let b = path_bounds(&refs);
         let (x0, x1) = (b.0.min(0.0) - 5.0, b.1.max(110.0) + 5.0);
-        let (y0, y1) = (b.2.min(-62.0) - 2.0, b.3.max(0.0) + 3.0);
         {
-            let mut chart = ChartBuilder::on(root)
-                .caption(title, ("sans-serif", 20))
-                .margin(12)
-                .x_label_area_size(40)
-                .y_label_area_size(50)
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc("x")
-                .y_desc("y")
-                .draw()
-                .map_err(|e| e.to_string())?;
+            let mut chart = xy_chart(root, title, b)?;
             for (i, p) in paths.iter().enumerate() {
                 let c = Palette99::pick(i);
                 chart
