@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fails if a tracked file names a path outside the repository: a relative path
 # (`../…`) that climbs above the repository root from the file's folder, or a
-# folder of the development machine (`shared/golden`, `shared/FACTS.md`,
+# folder of the development machine (the shared golden data, facts or paper,
 # `/work/…`) that a user's clone does not have.
 set -euo pipefail
 top=$(git rev-parse --show-toplevel)

@@ -136,7 +136,9 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotEr
     Ok(cols)
 }
 
-fn range(v: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
+/// The range of the finite values of `v`, widened by `pad` times its span
+/// on each side (0..1 if none is finite).
+pub(crate) fn range(v: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
     let (lo, hi) = v
         .filter(|x| x.is_finite())
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
@@ -147,6 +149,16 @@ fn range(v: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
     }
     let span = (hi - lo).max(1e-9);
     (lo - pad * span)..(hi + pad * span)
+}
+
+/// The ground y_G(x) at 401 evenly spaced points over `xr`, for drawing.
+pub(crate) fn ground_points(xr: &std::ops::Range<f64>) -> Vec<(f64, f64)> {
+    (0..=400)
+        .map(|i| {
+            let g = xr.start + (xr.end - xr.start) * i as f64 / 400.0;
+            (g, glider_core::ground(g))
+        })
+        .collect()
 }
 
 /// Draws a flight from a `t,x,y,theta,u,v,w,tau` trajectory CSV (as written
@@ -198,16 +210,10 @@ impl Figure for SummaryFigure<'_> {
             .y_desc("y")
             .draw()
             .map_err(msg)?;
-        let gx: Vec<f64> = (0..=400)
-            .map(|i| xr.start + (xr.end - xr.start) * i as f64 / 400.0)
-            .collect();
-        ch.draw_series(LineSeries::new(
-            gx.iter().map(|&g| (g, glider_core::ground(g))),
-            BLACK.stroke_width(2),
-        ))
-        .map_err(msg)?
-        .label("ground")
-        .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], BLACK));
+        ch.draw_series(LineSeries::new(ground_points(&xr), BLACK.stroke_width(2)))
+            .map_err(msg)?
+            .label("ground")
+            .legend(|(a, b)| PathElement::new(vec![(a, b), (a + 20, b)], BLACK));
         ch.draw_series(LineSeries::new(
             x.iter().zip(&y).map(|(&a, &b)| (a, b)),
             BLUE.stroke_width(2),

@@ -2,6 +2,7 @@
 //! OC and the policy's flights in the x–y plane over the ground, and their
 //! torques against time.
 
+use crate::plot::range;
 use crate::plot::PlotError;
 use plotters::prelude::*;
 use std::path::Path;
@@ -22,19 +23,6 @@ pub struct Curve {
     pub tau: Vec<f64>,
 }
 
-fn span(v: impl Iterator<Item = f64>, pad: f64) -> std::ops::Range<f64> {
-    let (lo, hi) = v
-        .filter(|x| x.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x), b.max(x))
-        });
-    if !lo.is_finite() {
-        return 0.0..1.0;
-    }
-    let s = (hi - lo).max(1e-9);
-    (lo - pad * s)..(hi + pad * s)
-}
-
 /// Draws `curves` (at most 4 colours) into an SVG at `out`.
 ///
 /// # Errors
@@ -51,14 +39,14 @@ pub fn compare_svg(curves: &[Curve], out: &Path, title: &str) -> Result<(), Plot
         .titled(title, ("sans-serif", 22))
         .map_err(|e| de(e.to_string()))?;
     let (top, low) = root.split_vertically(560);
-    let xr = span(
+    let xr = range(
         curves
             .iter()
             .flat_map(|c| c.x.iter().copied())
             .chain([0.0, 100.0]),
         0.05,
     );
-    let yr = span(
+    let yr = range(
         curves
             .iter()
             .flat_map(|c| c.y.iter().copied())
@@ -76,11 +64,8 @@ pub fn compare_svg(curves: &[Curve], out: &Path, title: &str) -> Result<(), Plot
         .y_desc("y")
         .draw()
         .map_err(|e| de(e.to_string()))?;
-    let gx: Vec<f64> = (0..=400)
-        .map(|i| xr.start + (xr.end - xr.start) * i as f64 / 400.0)
-        .collect();
     ch.draw_series(LineSeries::new(
-        gx.iter().map(|&g| (g, glider_core::ground(g))),
+        crate::plot::ground_points(&xr),
         BLACK.stroke_width(2),
     ))
     .map_err(|e| de(e.to_string()))?
@@ -102,7 +87,7 @@ pub fn compare_svg(curves: &[Curve], out: &Path, title: &str) -> Result<(), Plot
         .draw()
         .map_err(|e| de(e.to_string()))?;
 
-    let tr = span(curves.iter().flat_map(|c| c.t.iter().copied()), 0.0);
+    let tr = range(curves.iter().flat_map(|c| c.t.iter().copied()), 0.0);
     let mut ch = ChartBuilder::on(&low)
         .margin(12)
         .x_label_area_size(35)

@@ -334,11 +334,8 @@ impl PaperFigure<'_> {
             .axis_desc_style(("sans-serif", 17))
             .draw()
             .map_err(msg)?;
-        let gx: Vec<f64> = (0..=400)
-            .map(|i| xr.start + (xr.end - xr.start) * i as f64 / 400.0)
-            .collect();
         ch.draw_series(LineSeries::new(
-            gx.iter().map(|&g| (g, glider_core::ground(g))),
+            super::ground_points(&xr),
             BLACK.stroke_width(2),
         ))
         .map_err(msg)?

@@ -5,7 +5,6 @@
 use super::{Condition, FlightRecord, Path2};
 use crate::plot::render::{render, Figure};
 use crate::plot::PlotError;
-use glider_core::ground;
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -190,11 +189,7 @@ fn draw_ground<DB: DrawingBackend>(
     x0: f64,
     x1: f64,
 ) -> Result<(), String> {
-    let n = 400;
-    let pts = (0..=n).map(|k| {
-        let x = x0 + (x1 - x0) * k as f64 / n as f64;
-        (x, ground(x))
-    });
+    let pts = crate::plot::ground_points(&(x0..x1));
     chart
         .draw_series(LineSeries::new(
             pts,
