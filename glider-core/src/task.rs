@@ -6,8 +6,11 @@ use crate::model::{Param, ParamError, ParamProblem};
 use crate::{Params, Real, State};
 use core::fmt;
 
-/// What the controller minimises.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// What the controller minimises: the one objective type of the workspace
+/// (the policy file stores it as a postcard varint, `Time` = 0,
+/// `Energy` = 1; configs and JSON spell it `time` / `energy`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Objective {
     /// Landing time: c_t = Δt, terminal weight K = 50.
     Time,
@@ -30,6 +33,24 @@ impl Objective {
             Objective::Energy => "energy",
         }
     }
+}
+
+/// The target landing position x_G (paper section 3).
+pub const X_GOAL: f64 = 100.0;
+
+/// The target perching angle θ_G in degrees (45°, π/4).
+pub const THETA_GOAL_DEG: f64 = 45.0;
+
+/// The landing tolerance of the paper's figures in x: |x_T − x_G| ≤ 0.1.
+pub const X_TOLERANCE: f64 = 0.1;
+
+/// The landing tolerance of the paper's figures in θ: |θ_T − θ_G| ≤ 1°.
+pub const THETA_TOLERANCE_DEG: f64 = 1.0;
+
+/// Whether a landing at (x_T, θ_T in degrees) lies within `dx` of x_G and
+/// `dtheta_deg` of θ_G.
+pub fn lands_within(x_t: f64, theta_t_deg: f64, dx: f64, dtheta_deg: f64) -> bool {
+    (x_t - X_GOAL).abs() <= dx && (theta_t_deg - THETA_GOAL_DEG).abs() <= dtheta_deg
 }
 
 /// Height of the ground: y_G(x) = −50 − 0.4·max(0, min(x − 50, 100 − x)),
@@ -124,7 +145,7 @@ impl<R: Real> TaskConfig<R> {
         Self {
             objective,
             k: R::from_f64(objective.default_k()),
-            x_goal: R::from_f64(100.0),
+            x_goal: R::from_f64(X_GOAL),
             theta_goal: R::PI / R::from_f64(4.0),
             dt: R::from_f64(0.5),
             substeps: DEFAULT_SUBSTEPS,

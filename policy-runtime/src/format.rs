@@ -19,34 +19,11 @@ pub const FORMAT_VERSION: u16 = 1;
 /// Longest policy name, in bytes of UTF-8.
 pub const MAX_NAME_LEN: usize = 64;
 
-/// Which cost the policy was trained to minimise (paper section 3.2).
+/// Which cost the policy was trained to minimise (paper section 3.2): the
+/// workspace's one objective type, [`glider_core::Objective`].
 ///
 /// Serialised as a postcard varint: `Time` = 0, `Energy` = 1.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Objective {
-    /// Time-optimal: `c_t = Δt`.
-    Time,
-    /// Energy-optimal: `c_t = τ²·Δt`.
-    Energy,
-}
-
-impl From<glider_core::Objective> for Objective {
-    fn from(o: glider_core::Objective) -> Self {
-        match o {
-            glider_core::Objective::Time => Objective::Time,
-            glider_core::Objective::Energy => Objective::Energy,
-        }
-    }
-}
-
-impl From<Objective> for glider_core::Objective {
-    fn from(o: Objective) -> Self {
-        match o {
-            Objective::Time => glider_core::Objective::Time,
-            Objective::Energy => glider_core::Objective::Energy,
-        }
-    }
-}
+pub use glider_core::Objective;
 
 /// The evaluation the policy was exported with: one deterministic flight
 /// (the policy mean) from the evaluation start.

@@ -1,18 +1,12 @@
-//! Export of a trained Racer network as a `policy-runtime` policy file, and
-//! deterministic closed-loop flights through the runtime's forward pass —
-//! the same code, hence the same bits, as on the microcontroller.
-//!
-//! The exported actor is the trained network's hidden layers plus the one
-//! output row of the policy mean m(s) (V and l are training-only), with the
-//! input standardisation frozen at the start of training.
+//! Deterministic closed-loop flights of a policy through the runtime's
+//! forward pass — the same code, hence the same bits, as on the
+//! microcontroller: from a policy file ([`fly`]) or from any pilot with the
+//! file's metadata ([`fly_with`]; training evaluates its actor with it,
+//! `crate::common::evaluate`).
 
-use crate::racer::{Racer, OUT_M};
 use crate::simulate::row;
 use glider_core::{wrap_angle, Episode, Objective, Outcome, Params, Real, State, TaskConfig};
-use policy_runtime::{
-    encode, Activation, AlignedBytes, Arch, DynController, Evaluation, Metadata, PolicySpec,
-    PolicyView,
-};
+use policy_runtime::{AlignedBytes, DynController, Evaluation, Metadata, PolicyView, StateError};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -23,31 +17,35 @@ pub enum EvalError {
     #[error("nothing to export: training has not started (no input standardisation yet)")]
     Untrained,
     /// A network that cannot be described as a policy file.
-    #[error("architecture: {0}")]
-    Arch(policy_runtime::ArchError),
+    #[error("architecture")]
+    Arch(#[source] policy_runtime::ArchError),
     /// The encoder refused (e.g. a non-finite weight).
-    #[error("policy encoding refused: {0}")]
-    Encode(policy_runtime::EncodeError),
+    #[error("policy encoding refused")]
+    Encode(#[source] policy_runtime::EncodeError),
     /// A policy file that does not decode.
-    #[error("policy file: {0}")]
-    Decode(policy_runtime::DecodeError),
+    #[error("policy file")]
+    Decode(#[source] policy_runtime::DecodeError),
     /// The policy does not take the glider's 7 features.
-    #[error("policy shape: {0}")]
-    Shape(policy_runtime::ShapeError),
+    #[error("policy shape")]
+    Shape(#[source] policy_runtime::ShapeError),
     /// Body or task parameters.
-    #[error("{0}")]
-    Param(String),
+    #[error("body or task parameters")]
+    Param(#[source] glider_core::ParamError),
+    /// The simulation refused a start or a step.
+    #[error("flight")]
+    Episode(#[source] glider_core::EpisodeError),
     /// Reading the policy file (not a regular file, too large, I/O).
     #[error(transparent)]
     Input(#[from] crate::fsio::InputError),
     /// The controller refused the flight's state (non-finite or beyond
     /// `policy_runtime::STATE_LIMIT`): the flight is abandoned.
-    #[error("controller refused the state at t = {t}: {why}")]
+    #[error("controller refused the state at t = {t}")]
     State {
         /// Simulated time of the refused state.
         t: f64,
         /// Why.
-        why: policy_runtime::StateError,
+        #[source]
+        why: StateError,
     },
     /// A start the task cannot fly from.
     #[error("{0}")]
@@ -69,56 +67,6 @@ pub fn reduce_theta0(theta0: f64) -> f64 {
             r
         }
     }
-}
-
-/// The policy file's contents for the current network of `racer`.
-///
-/// # Errors
-/// [`EvalError::Untrained`], [`EvalError::Arch`].
-pub fn actor_spec(
-    racer: &Racer,
-    name: &str,
-    eval: Option<Evaluation>,
-) -> Result<PolicySpec, EvalError> {
-    let norm = racer.norm.as_ref().ok_or(EvalError::Untrained)?;
-    let net = &racer.net;
-    let hidden: Vec<u32> = racer.cfg.hidden.iter().map(|&h| h as u32).collect();
-    let arch = Arch::new(net.sizes[0] as u32, &hidden, Activation::Softsign, 1)
-        .map_err(EvalError::Arch)?;
-    let last = net.n_layers() - 1;
-    let mut weights = net.params[..net.layer_offset(last)].to_vec();
-    let (w, b) = net.layer(last);
-    let n_in = net.sizes[last];
-    weights.extend_from_slice(&w[OUT_M * n_in..(OUT_M + 1) * n_in]);
-    weights.push(b[OUT_M]);
-    let cfg = &racer.cfg;
-    let objective: Objective = cfg.objective.into();
-    Ok(PolicySpec {
-        arch,
-        mean: norm.mean.to_vec(),
-        scale: norm.scale.to_vec(),
-        weights,
-        metadata: Metadata {
-            beta: cfg.body_beta,
-            rho: cfg.body_rho,
-            objective: objective.into(),
-            dt: cfg.task().dt,
-            substeps: cfg.substeps,
-            seed: cfg.seed,
-            training_steps: racer.grad_steps,
-            eval,
-        },
-        name: name.chars().take(policy_runtime::MAX_NAME_LEN).collect(),
-    })
-}
-
-/// Encodes `spec` (refusing non-finite weights) into aligned bytes.
-///
-/// # Errors
-/// [`EvalError::Encode`].
-pub fn encode_spec(spec: &PolicySpec) -> Result<AlignedBytes, EvalError> {
-    let bytes = encode(spec).map_err(EvalError::Encode)?;
-    Ok(AlignedBytes::new(&bytes))
 }
 
 /// Precision of the simulated body in an evaluation (the policy is f32).
@@ -158,11 +106,10 @@ pub struct Flight {
 }
 
 impl Flight {
-    /// Whether it landed within `dx` of x = 100 and `dth_deg` of 45°.
+    /// Whether it landed within `dx` of x_G = 100 and `dth_deg` of θ_G = 45°.
     pub fn within(&self, dx: f64, dth_deg: f64) -> bool {
         self.outcome == Outcome::Landed.name()
-            && (self.x_t - 100.0).abs() <= dx
-            && (self.theta_t_deg - 45.0).abs() <= dth_deg
+            && glider_core::lands_within(self.x_t, self.theta_t_deg, dx, dth_deg)
     }
 
     /// The runtime's [`Evaluation`] record of this flight.
@@ -177,16 +124,15 @@ impl Flight {
 }
 
 fn fly_r<R: Real>(
-    ctl: &mut DynController<'_>,
-    objective: Objective,
+    pilot: &mut dyn FnMut(&State<f32>) -> Result<f32, StateError>,
+    md: &Metadata,
     x0: f64,
     theta0: f64,
     precision: Precision,
 ) -> Result<Flight, EvalError> {
-    let md = *ctl.view().metadata();
     let params = Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho))
-        .map_err(|e| EvalError::Param(e.to_string()))?;
-    let mut task = TaskConfig::<R>::new(objective).with_substeps(md.substeps);
+        .map_err(EvalError::Param)?;
+    let mut task = TaskConfig::<R>::new(md.objective).with_substeps(md.substeps);
     // Fly at the control interval the policy was trained with.
     task.dt = R::from_f64(md.dt);
     let start = State {
@@ -194,22 +140,20 @@ fn fly_r<R: Real>(
         theta: R::from_f64(theta0),
         ..State::default()
     };
-    let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
+    let mut ep = Episode::new(params, task, start).map_err(EvalError::Episode)?;
     let mut rows = Vec::new();
     let outcome = loop {
         // The controller of the policy file, the same function at both
         // precisions: observation from the state rounded to f32, τ =
         // tanhf(a) in f32; the body holds τ in its own precision.
-        let tau = ctl
-            .torque(&ep.state().cast::<f32>())
-            .map_err(|why| EvalError::State {
-                t: ep.time().to_f64(),
-                why,
-            })?;
+        let tau = pilot(&ep.state().cast::<f32>()).map_err(|why| EvalError::State {
+            t: ep.time().to_f64(),
+            why,
+        })?;
         let mut r = row(ep.time(), ep.state(), 0.0).to_vec();
         let step = ep
             .step_torque(R::from_f64(tau as f64))
-            .map_err(|e| EvalError::Param(e.to_string()))?;
+            .map_err(EvalError::Episode)?;
         r[7] = step.tau.to_f64();
         rows.push(r);
         if let Some(o) = step.outcome {
@@ -233,16 +177,20 @@ fn fly_r<R: Real>(
     })
 }
 
-/// Flies the policy in `bytes` deterministically (the policy mean, through
-/// `policy-runtime`) from rest at (x0, 0) with angle θ0 (reduced by
-/// [`reduce_theta0`]), for the body, task and substeps recorded in the
-/// file.
+/// Flies `pilot` (state → torque, as a controller computes it)
+/// deterministically from rest at (x0, 0) with angle θ0 (reduced by
+/// [`reduce_theta0`]), for the body, task, Δt and substeps of `md`.
 ///
 /// # Errors
-/// A file that does not decode, a start outside the task's bounds
-/// (−50 ≤ x0 ≤ 200) or a non-finite θ0, invalid parameters, or a state the
-/// controller refuses.
-pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<Flight, EvalError> {
+/// A start outside the task's bounds (−50 ≤ x0 ≤ 200) or a non-finite θ0,
+/// invalid parameters, or a state the pilot refuses.
+pub fn fly_with(
+    pilot: &mut dyn FnMut(&State<f32>) -> Result<f32, StateError>,
+    md: &Metadata,
+    x0: f64,
+    theta0: f64,
+    precision: Precision,
+) -> Result<Flight, EvalError> {
     let bounds = TaskConfig::<f64>::new(Objective::Time);
     if !(x0 >= bounds.x_min && x0 <= bounds.x_max) {
         return Err(EvalError::Start(format!(
@@ -254,13 +202,23 @@ pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<F
         return Err(EvalError::Start(format!("theta0 = {theta0} is not finite")));
     }
     let theta0 = reduce_theta0(theta0);
-    let view = PolicyView::from_bytes(bytes).map_err(EvalError::Decode)?;
-    let objective: Objective = view.metadata().objective.into();
-    let mut ctl = DynController::new(view).map_err(EvalError::Shape)?;
     match precision {
-        Precision::F32 => fly_r::<f32>(&mut ctl, objective, x0, theta0, precision),
-        Precision::F64 => fly_r::<f64>(&mut ctl, objective, x0, theta0, precision),
+        Precision::F32 => fly_r::<f32>(pilot, md, x0, theta0, precision),
+        Precision::F64 => fly_r::<f64>(pilot, md, x0, theta0, precision),
     }
+}
+
+/// Flies the policy in `bytes` deterministically (the policy mean, through
+/// `policy-runtime`'s controller) as [`fly_with`] does, for the body, task
+/// and substeps recorded in the file.
+///
+/// # Errors
+/// A file that does not decode, and the errors of [`fly_with`].
+pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<Flight, EvalError> {
+    let view = PolicyView::from_bytes(bytes).map_err(EvalError::Decode)?;
+    let md = *view.metadata();
+    let mut ctl = DynController::new(view).map_err(EvalError::Shape)?;
+    fly_with(&mut |s| ctl.torque(s), &md, x0, theta0, precision)
 }
 
 /// Reads a policy file (a regular file of at most

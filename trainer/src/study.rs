@@ -8,8 +8,10 @@
 //! median over runs counts a run that never reached it as infinitely slow, so
 //! a median is reported only when more than half of the runs reached it.
 
-use crate::racer::{Config, ObjectiveName};
-use serde::Serialize;
+use crate::common::csvlog::{self, EpisodeRow, LogError};
+pub use crate::common::csvlog::EvalRow;
+use glider_core::{Objective, THETA_TOLERANCE_DEG, X_GOAL, X_TOLERANCE};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Errors while reading a run directory.
@@ -18,21 +20,17 @@ pub enum StudyError {
     /// A file is missing, not a regular file, or too large.
     #[error(transparent)]
     File(#[from] crate::fsio::InputError),
-    /// A file is unreadable.
-    #[error("cannot read {path}: {msg}")]
-    Read {
+    /// A CSV log that does not read.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// The config does not parse.
+    #[error("{path}")]
+    Config {
         /// The file.
         path: String,
         /// The cause.
-        msg: String,
-    },
-    /// A row or the config does not parse.
-    #[error("{path}: {msg}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        msg: String,
+        #[source]
+        source: toml::de::Error,
     },
 }
 
@@ -50,45 +48,15 @@ pub struct Figure {
 impl Figure {
     /// The figures: within 0.1 and 1°, and T ≤ 121 (time) or
     /// E ≤ 4.5 (energy).
-    pub fn for_objective(o: ObjectiveName) -> Self {
+    pub fn for_objective(o: Objective) -> Self {
         Self {
-            dx: 0.1,
-            dtheta_deg: 1.0,
+            dx: X_TOLERANCE,
+            dtheta_deg: THETA_TOLERANCE_DEG,
             max_cost: match o {
-                ObjectiveName::Time => 121.0,
-                ObjectiveName::Energy => 4.5,
+                Objective::Time => 121.0,
+                Objective::Energy => 4.5,
             },
         }
-    }
-}
-
-/// One row of `evals.csv`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct EvalRow {
-    /// Episode after which it was taken.
-    pub episode: u64,
-    /// Environment steps by then.
-    pub env_steps: u64,
-    /// Wall-clock seconds since the run started.
-    pub wall_s: f64,
-    /// `landed`, `out_of_bounds`, ...
-    pub outcome: String,
-    /// Final x.
-    pub x_t: f64,
-    /// Final θ, degrees in [0, 360).
-    pub theta_t_deg: f64,
-    /// Landing time.
-    pub t: f64,
-    /// Energy.
-    pub e: f64,
-}
-
-impl EvalRow {
-    /// Whether it landed within the figure's tolerance.
-    pub fn lands_within(&self, f: &Figure) -> bool {
-        self.outcome == "landed"
-            && (self.x_t - 100.0).abs() <= f.dx
-            && (self.theta_t_deg - 45.0).abs() <= f.dtheta_deg
     }
 }
 
@@ -109,8 +77,11 @@ pub struct CurvePoint {
 pub struct RunSummary {
     /// The run directory.
     pub run: String,
+    /// Algorithm from its config (`racer` for run directories from before
+    /// `--algo`).
+    pub algo: String,
     /// Objective from its config.
-    pub objective: ObjectiveName,
+    pub objective: Objective,
     /// Seed from its config.
     pub seed: u64,
     /// The figure checked.
@@ -129,96 +100,39 @@ pub struct RunSummary {
     pub curve: Vec<CurvePoint>,
 }
 
-fn read_err(path: &Path, e: impl std::fmt::Display) -> StudyError {
-    StudyError::Read {
-        path: path.display().to_string(),
-        msg: e.to_string(),
-    }
-}
-
-fn parse_err(path: &Path, msg: impl Into<String>) -> StudyError {
-    StudyError::Parse {
-        path: path.display().to_string(),
-        msg: msg.into(),
-    }
-}
-
-/// Reads the rows of a CSV as string records keyed by the header.
-fn records(path: &Path, need: &[&str]) -> Result<Vec<Vec<String>>, StudyError> {
-    let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
-    let mut rdr = csv::Reader::from_reader(file);
-    let header = rdr.headers().map_err(|e| read_err(path, e))?.clone();
-    let mut idx = Vec::new();
-    for n in need {
-        let i = header
-            .iter()
-            .position(|h| h == *n)
-            .ok_or_else(|| parse_err(path, format!("no column {n:?}")))?;
-        idx.push(i);
-    }
-    let mut out = Vec::new();
-    for rec in rdr.records() {
-        let rec = rec.map_err(|e| parse_err(path, e.to_string()))?;
-        out.push(
-            idx.iter()
-                .map(|&i| rec.get(i).unwrap_or("").to_string())
-                .collect(),
-        );
-    }
-    Ok(out)
-}
-
-fn num<T: std::str::FromStr>(path: &Path, row: usize, s: &str) -> Result<T, StudyError> {
-    s.parse()
-        .map_err(|_| parse_err(path, format!("row {}: {s:?} is not a number", row + 1)))
-}
-
 /// Reads `evals.csv`.
 ///
 /// # Errors
 /// A missing file, column or number.
 pub fn read_evals(path: &Path) -> Result<Vec<EvalRow>, StudyError> {
-    let cols = [
-        "episode",
-        "env_steps",
-        "wall_s",
-        "outcome",
-        "x_T",
-        "theta_T",
-        "T",
-        "E",
-    ];
-    let mut out = Vec::new();
-    for (i, r) in records(path, &cols)?.iter().enumerate() {
-        out.push(EvalRow {
-            episode: num(path, i, &r[0])?,
-            env_steps: num(path, i, &r[1])?,
-            wall_s: num(path, i, &r[2])?,
-            outcome: r[3].clone(),
-            x_t: num(path, i, &r[4])?,
-            theta_t_deg: num(path, i, &r[5])?,
-            t: num(path, i, &r[6])?,
-            e: num(path, i, &r[7])?,
-        });
-    }
-    Ok(out)
+    Ok(csvlog::read(path)?)
 }
 
-/// The learning curve of a per-episode CSV (`episode, x_T, outcome`): mean
-/// |x_T − 100| of the landed episodes in blocks of `block` episodes.
+/// Reads `episodes.csv`.
+///
+/// # Errors
+/// A missing file, column or number.
+pub fn read_episodes(path: &Path) -> Result<Vec<EpisodeRow>, StudyError> {
+    Ok(csvlog::read(path)?)
+}
+
+/// The learning curve of `episodes.csv`: mean |x_T − 100| of the landed
+/// episodes in blocks of `block` episodes; and the last episode.
 ///
 /// # Errors
 /// A missing file, column or number.
 pub fn learning_curve(path: &Path, block: u64) -> Result<(u64, Vec<CurvePoint>), StudyError> {
+    Ok(curve_of(&read_episodes(path)?, block))
+}
+
+/// The learning curve of episode rows (see [`learning_curve`]).
+pub fn curve_of(rows: &[EpisodeRow], block: u64) -> (u64, Vec<CurvePoint>) {
     let block = block.max(1);
     let mut curve = Vec::new();
     let (mut sum, mut n, mut last) = (0.0, 0usize, 0u64);
     let mut cur_block = None;
-    for (i, r) in records(path, &["episode", "x_T", "outcome"])?
-        .iter()
-        .enumerate()
-    {
-        let ep: u64 = num(path, i, &r[0])?;
+    for r in rows {
+        let ep = r.episode;
         let b = (ep.max(1) - 1) / block;
         if cur_block.is_some_and(|c| c != b) {
             curve.push(CurvePoint {
@@ -230,9 +144,8 @@ pub fn learning_curve(path: &Path, block: u64) -> Result<(u64, Vec<CurvePoint>),
         }
         cur_block = Some(b);
         last = ep;
-        if r[2] == "landed" {
-            let x: f64 = num(path, i, &r[1])?;
-            sum += (x - 100.0).abs();
+        if r.landed() {
+            sum += (r.x_t - X_GOAL).abs();
             n += 1;
         }
     }
@@ -243,7 +156,45 @@ pub fn learning_curve(path: &Path, block: u64) -> Result<(u64, Vec<CurvePoint>),
             landings: n,
         });
     }
-    Ok((last, curve))
+    (last, curve)
+}
+
+/// What `glider study` reads of a run's `config.toml`: the algorithm, the
+/// objective and the seed (every algorithm's config has the latter two).
+#[derive(Debug, Deserialize)]
+pub struct RunConfig {
+    /// `algo` (absent in run directories from before `--algo`: Racer).
+    #[serde(default = "racer_name")]
+    pub algo: String,
+    /// The objective.
+    #[serde(default = "time")]
+    pub objective: Objective,
+    /// The seed.
+    #[serde(default = "one")]
+    pub seed: u64,
+}
+
+fn racer_name() -> String {
+    "racer".into()
+}
+fn time() -> Objective {
+    Objective::Time
+}
+fn one() -> u64 {
+    1
+}
+
+/// Reads a run directory's `config.toml`.
+///
+/// # Errors
+/// A missing file or a config that does not parse.
+pub fn read_run_config(dir: &Path) -> Result<RunConfig, StudyError> {
+    let cfg_path = dir.join("config.toml");
+    let text = crate::fsio::read_text(&cfg_path, crate::fsio::MAX_CONFIG_BYTES)?;
+    toml::from_str(&text).map_err(|source| StudyError::Config {
+        path: cfg_path.display().to_string(),
+        source,
+    })
 }
 
 /// Summarises one run directory against the figure that `figure` gives for
@@ -253,20 +204,21 @@ pub fn learning_curve(path: &Path, block: u64) -> Result<(u64, Vec<CurvePoint>),
 /// Missing or malformed files.
 pub fn summarize(
     dir: &Path,
-    figure: impl FnOnce(ObjectiveName) -> Figure,
+    figure: impl FnOnce(Objective) -> Figure,
     block: u64,
 ) -> Result<RunSummary, StudyError> {
-    let cfg_path = dir.join("config.toml");
-    let text = crate::fsio::read_text(&cfg_path, crate::fsio::MAX_CONFIG_BYTES)?;
-    let cfg: Config = toml::from_str(&text).map_err(|e| parse_err(&cfg_path, e.to_string()))?;
+    let cfg = read_run_config(dir)?;
     let figure = figure(cfg.objective);
     let evals = read_evals(&dir.join("evals.csv"))?;
     let (episodes, curve) = learning_curve(&dir.join("episodes.csv"), block)?;
     let cost = |r: &EvalRow| match cfg.objective {
-        ObjectiveName::Time => r.t,
-        ObjectiveName::Energy => r.e,
+        Objective::Time => r.t,
+        Objective::Energy => r.e,
     };
-    let within: Vec<&EvalRow> = evals.iter().filter(|r| r.lands_within(&figure)).collect();
+    let within: Vec<&EvalRow> = evals
+        .iter()
+        .filter(|r| r.lands_within(figure.dx, figure.dtheta_deg))
+        .collect();
     let first_landing = within.first().map(|r| (*r).clone());
     let first_figure = within
         .iter()
@@ -278,6 +230,7 @@ pub fn summarize(
         .map(|r| (*r).clone());
     Ok(RunSummary {
         run: dir.display().to_string(),
+        algo: cfg.algo,
         objective: cfg.objective,
         seed: cfg.seed,
         figure,

@@ -3,15 +3,14 @@
 use anyhow::Result;
 use clap::Args;
 use std::path::PathBuf;
-use trainer::racer::ObjectiveName;
 
 /// Optimal control of the glider (multiple shooting with glider-core's RK4,
 /// IPOPT): the fastest or cheapest landing at x = 100, θ = 45° + N·360°.
 #[derive(Debug, Args)]
 pub struct OcArgs {
     /// What to minimise: landing time T or control energy E = Σ τ²Δt.
-    #[arg(long, value_enum, default_value_t = ObjectiveName::Time)]
-    pub objective: ObjectiveName,
+    #[arg(long, value_parser = trainer::common::parse_objective, default_value = "time")]
+    pub objective: glider_core::Objective,
     /// Aspect ratio β = b/a, in (0, 1].
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true)]
     pub beta: f64,
@@ -178,7 +177,7 @@ mod with_ipopt {
                     })?,
             ),
         };
-        let objective: Objective = a.objective.into();
+        let objective = a.objective;
         let params = Params::new(a.beta, a.rho)?;
         let compare = a.compare.as_deref().map(policy_flight).transpose()?;
         let guess = match (&a.guess, &compare) {

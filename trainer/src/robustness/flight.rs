@@ -71,7 +71,7 @@ impl<'a> Pilot<'a> {
         if view.arch().inputs() != N_FEATURES || view.arch().outputs() < 1 {
             return Err(EvalError::Shape(policy_runtime::ShapeError::Input));
         }
-        let objective = view.metadata().objective.into();
+        let objective = view.metadata().objective;
         Ok(Self { view, objective })
     }
 
@@ -103,7 +103,7 @@ impl<'a> Pilot<'a> {
         let md = *self.view.metadata();
         let closure = Closure::<R>::paper().scaled(xi.map(R::from_f64));
         let params = Params::<R>::with_closure(R::from_f64(md.beta), R::from_f64(md.rho), closure)
-            .map_err(|e| EvalError::Param(e.to_string()))?;
+            .map_err(EvalError::Param)?;
         let mut task = TaskConfig::<R>::new(self.objective).with_substeps(md.substeps);
         task.dt = R::from_f64(md.dt);
         let s0 = State {
@@ -114,7 +114,7 @@ impl<'a> Pilot<'a> {
             v: R::from_f64(start.v),
             w: R::from_f64(start.w),
         };
-        let mut ep = Episode::new(params, task, s0).map_err(|e| EvalError::Param(e.to_string()))?;
+        let mut ep = Episode::new(params, task, s0).map_err(EvalError::Episode)?;
         let arch = self.view.arch();
         let mut scratch = vec![0.0f32; arch.scratch_len()];
         let mut out = vec![0.0f32; arch.outputs()];
@@ -169,7 +169,7 @@ impl<'a> Pilot<'a> {
             }
             let step = ep
                 .step_torque(R::from_f64(tau))
-                .map_err(|e| EvalError::Param(e.to_string()))?;
+                .map_err(EvalError::Episode)?;
             if let Some(o) = step.outcome {
                 break o;
             }

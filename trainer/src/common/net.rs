@@ -153,6 +153,26 @@ impl Mlp {
         self.sizes.windows(2).map(|w| w[0] * w[1]).sum()
     }
 
+    /// One sample's forward pass through `policy_runtime`'s dense-layer
+    /// kernel, layer by layer: the exported policy's sums, bit for bit
+    /// (the batched [`Mlp::forward`] reorders them).
+    pub fn forward_one(&self, input: &[f32]) -> Vec<f32> {
+        let mut x = input.to_vec();
+        let mut y = Vec::new();
+        let last = self.n_layers() - 1;
+        for l in 0..=last {
+            let o = self.layer_offset(l);
+            let n_out = self.sizes[l + 1];
+            let params = &self.params[o..o + n_out * (x.len() + 1)];
+            y.clear();
+            y.resize(n_out, 0.0);
+            let act = (l < last).then_some(policy_runtime::Activation::Softsign);
+            policy_runtime::dense(params, &x, &mut y, act);
+            std::mem::swap(&mut x, &mut y);
+        }
+        x
+    }
+
     /// Batched forward pass: `x` is `batch × n_in` row-major; the output,
     /// `batch × n_out`, is `tape.output()`.
     pub fn forward(&self, x: &[f32], batch: usize, tape: &mut Tape) {

@@ -1,0 +1,322 @@
+//! The run directory's CSV logs as typed rows, one definition for the
+//! writer (the training loop, [`Log`]) and the readers (`glider study`,
+//! `glider plot`): `episodes.csv`, one row per training episode, and
+//! `evals.csv`, one row per deterministic evaluation from the origin.
+//!
+//! Numbers are written with Rust's shortest round-trip formatting (`{}`),
+//! `wall_s` with one decimal; the header is the rows' field names.
+
+use crate::fsio::{read_text, write_atomic, InputError, MAX_CSV_BYTES};
+use serde::{de::DeserializeOwned, Deserialize, Serialize, Serializer};
+use std::fs::{File, OpenOptions};
+use std::path::{Path, PathBuf};
+
+/// Why a log cannot be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// Writing or syncing the file.
+    #[error("{path}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A row that does not serialise or parse.
+    #[error("{path}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: csv::Error,
+    },
+    /// A file that does not start with the rows' header.
+    #[error("{path} does not start with the header {header:?}")]
+    Header {
+        /// The file.
+        path: PathBuf,
+        /// The expected header.
+        header: String,
+    },
+    /// A file that is missing, not a regular file, or too large.
+    #[error(transparent)]
+    Input(#[from] InputError),
+}
+
+fn display<S: Serializer, T: std::fmt::Display>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(v)
+}
+
+fn one_decimal<S: Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(&format_args!("{v:.1}"))
+}
+
+/// One row of `episodes.csv`: a stochastic training episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeRow {
+    /// Episode number (1-based).
+    pub episode: u64,
+    /// Environment steps in total after it.
+    pub env_steps: u64,
+    /// Final x.
+    #[serde(rename = "x_T", serialize_with = "display")]
+    pub x_t: f64,
+    /// Final θ, degrees in [0, 360).
+    #[serde(rename = "theta_T", serialize_with = "display")]
+    pub theta_t_deg: f64,
+    /// Flight time.
+    #[serde(rename = "T", serialize_with = "display")]
+    pub t: f64,
+    /// Control energy.
+    #[serde(rename = "E", serialize_with = "display")]
+    pub e: f64,
+    /// Sum of the unscaled rewards.
+    #[serde(rename = "return", serialize_with = "display")]
+    pub ret: f64,
+    /// `landed`, `out_of_bounds`, `time_limit`, `non_finite`.
+    pub outcome: String,
+}
+
+impl EpisodeRow {
+    /// The row of a training episode.
+    pub fn of(s: &crate::common::EpisodeSummary) -> Self {
+        Self {
+            episode: s.episode,
+            env_steps: s.env_steps,
+            x_t: s.x_t,
+            theta_t_deg: s.theta_t.to_degrees(),
+            t: s.t,
+            e: s.e,
+            ret: s.ret,
+            outcome: s.outcome.name().into(),
+        }
+    }
+
+    /// Whether it landed.
+    pub fn landed(&self) -> bool {
+        self.outcome == glider_core::Outcome::Landed.name()
+    }
+}
+
+/// One row of `evals.csv`: a deterministic flight from the origin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EvalRow {
+    /// Episode after which it was taken.
+    pub episode: u64,
+    /// Environment steps by then.
+    pub env_steps: u64,
+    /// Gradient steps by then.
+    pub grad_steps: u64,
+    /// Wall-clock seconds since the run started (across resumes).
+    #[serde(serialize_with = "one_decimal")]
+    pub wall_s: f64,
+    /// `landed`, `out_of_bounds`, ...
+    pub outcome: String,
+    /// Final x.
+    #[serde(rename = "x_T", serialize_with = "display")]
+    pub x_t: f64,
+    /// Final θ, degrees in [0, 360).
+    #[serde(rename = "theta_T", serialize_with = "display")]
+    pub theta_t_deg: f64,
+    /// Landing time.
+    #[serde(rename = "T", serialize_with = "display")]
+    pub t: f64,
+    /// Energy.
+    #[serde(rename = "E", serialize_with = "display")]
+    pub e: f64,
+}
+
+impl EvalRow {
+    /// Whether it landed within `dx` of x_G and `dtheta_deg` of θ_G.
+    pub fn lands_within(&self, dx: f64, dtheta_deg: f64) -> bool {
+        self.outcome == glider_core::Outcome::Landed.name()
+            && glider_core::lands_within(self.x_t, self.theta_t_deg, dx, dtheta_deg)
+    }
+}
+
+/// A row type of a log: its header line.
+pub trait Row: Serialize + DeserializeOwned {
+    /// The header, the field names joined by commas.
+    const HEADER: &'static str;
+    /// The episode the row belongs to (the first field).
+    fn episode(&self) -> u64;
+}
+
+impl Row for EpisodeRow {
+    const HEADER: &'static str = "episode,env_steps,x_T,theta_T,T,E,return,outcome";
+    fn episode(&self) -> u64 {
+        self.episode
+    }
+}
+
+impl Row for EvalRow {
+    const HEADER: &'static str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E";
+    fn episode(&self) -> u64 {
+        self.episode
+    }
+}
+
+fn parse_line<R: Row>(line: &str) -> Option<R> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .from_reader(line.as_bytes());
+    let headers = csv::StringRecord::from(R::HEADER.split(',').collect::<Vec<_>>());
+    let rec = rdr.records().next()?.ok()?;
+    if rec.len() != headers.len() {
+        return None;
+    }
+    rec.deserialize(Some(&headers)).ok()
+}
+
+/// An open log of rows `R`, appended to.
+pub struct Log<R> {
+    path: PathBuf,
+    w: csv::Writer<File>,
+    _row: std::marker::PhantomData<R>,
+}
+
+impl<R: Row> Log<R> {
+    /// Creates the log with its header, or (`keep = Some(n)`) keeps the
+    /// header and the rows of episodes up to `n` of an existing one: drops
+    /// what a killed run wrote after its last checkpoint, including a line
+    /// cut short by the kill (the first line that is not a whole row ends
+    /// what is kept). The kept lines, unchanged, replace the file
+    /// atomically (never truncated in place), so a kill here leaves the old
+    /// file, which the next resume filters again.
+    ///
+    /// # Errors
+    /// [`LogError`].
+    pub fn open(path: &Path, keep: Option<u64>) -> Result<Self, LogError> {
+        let io = |source| LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut text = format!("{}\n", R::HEADER);
+        if let Some(keep) = keep {
+            let old = read_text(path, MAX_CSV_BYTES)?;
+            let mut lines = old.split_inclusive('\n');
+            if lines.next().map(str::trim_end) != Some(R::HEADER) {
+                return Err(LogError::Header {
+                    path: path.to_path_buf(),
+                    header: R::HEADER.into(),
+                });
+            }
+            for line in lines {
+                let whole = line.ends_with('\n')
+                    && parse_line::<R>(line).is_some_and(|r| r.episode() <= keep);
+                if !whole {
+                    break;
+                }
+                text.push_str(line);
+            }
+        }
+        write_atomic(path, text.as_bytes()).map_err(io)?;
+        let f = OpenOptions::new().append(true).open(path).map_err(io)?;
+        let w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(f);
+        Ok(Self {
+            path: path.to_path_buf(),
+            w,
+            _row: std::marker::PhantomData,
+        })
+    }
+
+    /// Appends one row (buffered).
+    ///
+    /// # Errors
+    /// [`LogError::Csv`].
+    pub fn write(&mut self, row: &R) -> Result<(), LogError> {
+        self.w.serialize(row).map_err(|source| LogError::Csv {
+            path: self.path.clone(),
+            source,
+        })
+    }
+
+    /// Writes the buffered rows and syncs them to the disk.
+    ///
+    /// # Errors
+    /// [`LogError::Io`].
+    pub fn sync(&mut self) -> Result<(), LogError> {
+        let io = |source| LogError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        self.w.flush().map_err(io)?;
+        self.w.get_ref().sync_data().map_err(io)
+    }
+}
+
+/// Every row of the log at `path`.
+///
+/// # Errors
+/// [`LogError::Input`] for a missing file, [`LogError::Header`] for another
+/// header, [`LogError::Csv`] naming the row that does not parse.
+pub fn read<R: Row>(path: &Path) -> Result<Vec<R>, LogError> {
+    let file = crate::fsio::open_regular(path, MAX_CSV_BYTES)?;
+    let mut rdr = csv::Reader::from_reader(file);
+    let csv_err = |source| LogError::Csv {
+        path: path.to_path_buf(),
+        source,
+    };
+    let header = rdr.headers().map_err(csv_err)?;
+    if header.iter().collect::<Vec<_>>().join(",") != R::HEADER {
+        return Err(LogError::Header {
+            path: path.to_path_buf(),
+            header: R::HEADER.into(),
+        });
+    }
+    rdr.deserialize().map(|r| r.map_err(csv_err)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_and_resume_keeps_whole_rows() {
+        let d = std::env::temp_dir().join(format!("csvlog-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("evals.csv");
+        let row = |episode| EvalRow {
+            episode,
+            env_steps: 10 * episode,
+            grad_steps: 3,
+            wall_s: 1.26,
+            outcome: "landed".into(),
+            x_t: 100.05,
+            theta_t_deg: 1e-7,
+            t: 120.0,
+            e: 0.5,
+        };
+        let mut log = Log::<EvalRow>::open(&p, None).unwrap();
+        for e in 1..=4 {
+            log.write(&row(e)).unwrap();
+        }
+        log.sync().unwrap();
+        let text = std::fs::read_to_string(&p).unwrap();
+        // The format-string layout: `{}` numbers, one decimal for wall_s.
+        assert!(
+            text.contains("\n2,20,3,1.3,landed,100.05,0.0000001,120,0.5\n"),
+            "{text}"
+        );
+        let back = read::<EvalRow>(&p).unwrap();
+        assert_eq!(back.len(), 4);
+        assert_eq!(back[1].x_t, 100.05);
+        // A cut line and later episodes are dropped on resume.
+        std::fs::write(&p, format!("{text}5,50,3,1.3,lan")).unwrap();
+        drop(Log::<EvalRow>::open(&p, Some(3)).unwrap());
+        let kept = read::<EvalRow>(&p).unwrap();
+        assert_eq!(kept.iter().map(|r| r.episode).collect::<Vec<_>>(), [1, 2, 3]);
+        // Another header is refused.
+        std::fs::write(&p, "a,b\n1,2\n").unwrap();
+        assert!(matches!(
+            Log::<EvalRow>::open(&p, Some(3)),
+            Err(LogError::Header { .. })
+        ));
+        std::fs::remove_dir_all(&d).ok();
+    }
+}

@@ -1,0 +1,83 @@
+//! One training flight in the environment, as every algorithm flies it:
+//! the randomised start ([`glider_core::training_start`]), the controller's
+//! observation ([`policy_runtime::observation`]) and squash
+//! ([`policy_runtime::squash`]), and the reward of each step. The action
+//! noise is the algorithm's; it draws from the run's one generator.
+
+use crate::common::{EpisodeSummary, Shared, TrainError};
+use glider_core::{training_start, wrap_angle, Episode, Outcome, Params, TaskConfig, N_FEATURES};
+use rand::Rng;
+
+/// A training flight in progress.
+#[derive(Debug)]
+pub struct Flight {
+    ep: Episode<f64>,
+    ret: f64,
+}
+
+/// What one step of a [`Flight`] gave.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    /// The (unscaled) reward.
+    pub reward: f64,
+    /// How the flight ended, if it did.
+    pub outcome: Option<Outcome>,
+}
+
+impl Flight {
+    /// A flight from a random start: four uniform numbers from `rng`.
+    ///
+    /// # Errors
+    /// [`TrainError::Param`] for an invalid body, [`TrainError::Episode`] for
+    /// a refused start.
+    pub fn start<G: Rng>(shared: &Shared, rng: &mut G) -> Result<Self, TrainError> {
+        let params: Params<f64> = shared.body()?;
+        let task: TaskConfig<f64> = shared.task();
+        let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
+        let ep = Episode::new(params, task, training_start(u)).map_err(TrainError::Episode)?;
+        Ok(Self { ep, ret: 0.0 })
+    }
+
+    /// The controller's observation of the current state: what the exported
+    /// policy will see in flight, bit for bit.
+    pub fn observation(&self) -> [f32; N_FEATURES] {
+        policy_runtime::observation(self.ep.state())
+    }
+
+    /// Holds the torque τ = tanhf(a) (the controller's squash, in f32; the
+    /// f64 body holds `τ as f64`) for one control interval.
+    ///
+    /// # Errors
+    /// [`TrainError::Episode`] if the simulation refuses the step.
+    pub fn step(&mut self, action: f32) -> Result<Step, TrainError> {
+        let tau = policy_runtime::squash(action) as f64;
+        let s = self.ep.step_torque(tau).map_err(TrainError::Episode)?;
+        self.ret += s.reward;
+        Ok(Step {
+            reward: s.reward,
+            outcome: s.outcome,
+        })
+    }
+
+    /// The summary of the finished flight, episode `episode` of the run.
+    pub fn summary(&self, episode: u64, env_steps: u64, grad_steps: u64, outcome: Outcome) -> EpisodeSummary {
+        let s = self.ep.state();
+        EpisodeSummary {
+            episode,
+            env_steps,
+            grad_steps,
+            x_t: s.x,
+            theta_t: wrap_angle(s.theta),
+            t: self.ep.time(),
+            e: self.ep.energy(),
+            ret: self.ret,
+            outcome,
+        }
+    }
+}
+
+/// Whether an episode that ended with `outcome` ended in a terminal state
+/// (landed, out of bounds) rather than a truncation (time limit).
+pub fn is_terminal(outcome: Outcome) -> bool {
+    matches!(outcome, Outcome::Landed | Outcome::OutOfBounds)
+}

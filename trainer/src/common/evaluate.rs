@@ -1,0 +1,169 @@
+//! The exported actor: the policy file's contents for an algorithm's
+//! current network, and its deterministic evaluation flights through
+//! `policy-runtime`'s forward pass ([`policy_runtime::forward_dyn`]) on the
+//! parameter block directly — the bits of the encoded file's controller,
+//! without an encode/decode round trip per evaluation.
+//!
+//! The actor is the network's hidden layers plus the one output row of the
+//! policy mean (Racer's and NAF's V and l are training-only; PPO's actor
+//! network has one output), with the input standardisation frozen at the
+//! start of training.
+
+use crate::common::net::Mlp;
+use crate::common::standardize::Standardizer;
+use crate::common::{AlgoConfig, Algorithm};
+use crate::eval::{fly_with, EvalError, Flight, Precision};
+use policy_runtime::{
+    encode, forward_dyn, Activation, AlignedBytes, Arch, Evaluation, Metadata, PolicySpec,
+    StateError,
+};
+
+/// What an algorithm exports: its standardisation and the network whose
+/// output row `row` is the policy mean.
+#[derive(Clone, Copy, Debug)]
+pub struct Actor<'a> {
+    /// The frozen input standardisation.
+    pub norm: &'a Standardizer,
+    /// The network (hidden layers softsign, output linear).
+    pub net: &'a Mlp,
+    /// The output row of the policy mean.
+    pub row: usize,
+}
+
+impl Actor<'_> {
+    /// The policy's architecture: the network's hidden layers, one output.
+    ///
+    /// # Errors
+    /// [`EvalError::Arch`].
+    pub fn arch(&self) -> Result<Arch, EvalError> {
+        let n = self.net.sizes.len();
+        let hidden: Vec<u32> = self.net.sizes[1..n - 1].iter().map(|&h| h as u32).collect();
+        Arch::new(self.net.sizes[0] as u32, &hidden, Activation::Softsign, 1).map_err(EvalError::Arch)
+    }
+
+    /// The dense layers' weights and biases of the policy: every hidden
+    /// layer, then row [`Actor::row`] of the output layer.
+    pub fn weights(&self) -> Vec<f32> {
+        let net = self.net;
+        let last = net.n_layers() - 1;
+        let mut weights = net.params[..net.layer_offset(last)].to_vec();
+        let (w, b) = net.layer(last);
+        let n_in = net.sizes[last];
+        weights.extend_from_slice(&w[self.row * n_in..(self.row + 1) * n_in]);
+        weights.push(b[self.row]);
+        weights
+    }
+}
+
+/// The metadata of a policy trained by `algo` (no evaluation recorded).
+pub fn metadata<A: Algorithm>(algo: &A) -> Metadata {
+    let s = algo.config().shared();
+    Metadata {
+        beta: s.body_beta,
+        rho: s.body_rho,
+        objective: s.objective,
+        dt: s.task().dt,
+        substeps: s.substeps,
+        seed: s.seed,
+        training_steps: algo.counters().grad_steps,
+        eval: None,
+    }
+}
+
+/// The policy file's contents for the current network of `algo`.
+///
+/// # Errors
+/// [`EvalError::Untrained`], [`EvalError::Arch`].
+pub fn actor_spec<A: Algorithm>(
+    algo: &A,
+    name: &str,
+    eval: Option<Evaluation>,
+) -> Result<PolicySpec, EvalError> {
+    let actor = algo.actor().ok_or(EvalError::Untrained)?;
+    Ok(PolicySpec {
+        arch: actor.arch()?,
+        mean: actor.norm.mean.to_vec(),
+        scale: actor.norm.scale.to_vec(),
+        weights: actor.weights(),
+        metadata: Metadata {
+            eval,
+            ..metadata(algo)
+        },
+        name: name.chars().take(policy_runtime::MAX_NAME_LEN).collect(),
+    })
+}
+
+/// Encodes `spec` (refusing non-finite weights) into aligned bytes.
+///
+/// # Errors
+/// [`EvalError::Encode`].
+pub fn encode_spec(spec: &PolicySpec) -> Result<AlignedBytes, EvalError> {
+    let bytes = encode(spec).map_err(EvalError::Encode)?;
+    Ok(AlignedBytes::new(&bytes))
+}
+
+/// The actor as the runtime runs it: its architecture and parameter block
+/// (mean, scale, weights), with the controller's checks around
+/// [`forward_dyn`].
+#[derive(Clone, Debug)]
+pub struct ActorNet {
+    arch: Arch,
+    params: Vec<f32>,
+    scratch: Vec<f32>,
+    out: Vec<f32>,
+}
+
+impl ActorNet {
+    /// The runtime form of `actor`.
+    ///
+    /// # Errors
+    /// [`EvalError::Arch`], [`EvalError::Decode`] for parameters a policy
+    /// file may not hold.
+    pub fn new(actor: &Actor<'_>) -> Result<Self, EvalError> {
+        let arch = actor.arch()?;
+        let mut params = actor.norm.mean.to_vec();
+        params.extend_from_slice(&actor.norm.scale);
+        params.extend_from_slice(&actor.weights());
+        // The checks a decoded file passes (finite, bounded, no overflow).
+        policy_runtime::check_params(&arch, &params).map_err(EvalError::Decode)?;
+        let scratch = vec![0.0; arch.scratch_len()];
+        Ok(Self {
+            arch,
+            params,
+            scratch,
+            out: vec![0.0; 1],
+        })
+    }
+
+    /// The torque τ = tanhf(a) of the policy mean a for `state`, as
+    /// `policy_runtime::DynController::torque` computes it.
+    ///
+    /// # Errors
+    /// [`StateError`] for a refused state or a non-finite action.
+    pub fn torque(&mut self, state: &glider_core::State<f32>) -> Result<f32, StateError> {
+        policy_runtime::check_state(state)?;
+        let obs = policy_runtime::observation(state);
+        if forward_dyn(&self.arch, &self.params, &obs, &mut self.scratch, &mut self.out).is_err() {
+            // The lengths are the architecture's (built in `new`).
+            return Err(StateError::NonFiniteAction);
+        }
+        let a = self.out[0];
+        if a.is_finite() {
+            Ok(policy_runtime::squash(a))
+        } else {
+            Err(StateError::NonFiniteAction)
+        }
+    }
+}
+
+/// One deterministic flight of `algo`'s actor from rest at the origin, at
+/// the body precision `precision`: the flight of its exported policy file.
+///
+/// # Errors
+/// [`EvalError::Untrained`], a refused state.
+pub fn evaluate<A: Algorithm>(algo: &A, precision: Precision) -> Result<Flight, EvalError> {
+    let actor = algo.actor().ok_or(EvalError::Untrained)?;
+    let mut net = ActorNet::new(&actor)?;
+    let md = metadata(algo);
+    fly_with(&mut |s| net.torque(s), &md, 0.0, 0.0, precision)
+}

@@ -1,0 +1,374 @@
+//! The parts every training algorithm shares, one concept per module.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`net`] | the dense network (batched forward/backward on sgemm) and Adam |
+//! | [`memory`] | the episodic replay memory (Racer, NAF) |
+//! | [`rollout`] | the on-policy batch and GAE(λ) (PPO) |
+//! | [`standardize`] | the observation standardiser and the reward scale |
+//! | [`env`] | one training flight in the environment: start, observation, action noise, step |
+//! | [`evaluate`] | the exported actor: policy file contents and deterministic flights through `policy-runtime`'s forward pass |
+//! | [`checkpoint`] | the checkpoint file: a header naming the algorithm, CRC, postcard body |
+//! | [`csvlog`] | the typed rows of `episodes.csv` and `evals.csv`, shared by writer and reader |
+//! | [`run`] | the training-run loop: run directory, CSV logs, checkpoints, resume, keep-best, export |
+//!
+//! An algorithm (`crate::algos`) is a type implementing [`Algorithm`]: a
+//! config ([`AlgoConfig`]), a state that serialises whole between episodes,
+//! and [`Algorithm::run_episode`], which flies one training episode and
+//! learns from it.
+
+pub mod checkpoint;
+pub mod csvlog;
+pub mod env;
+pub mod evaluate;
+pub mod memory;
+pub mod net;
+pub mod rollout;
+pub mod run;
+pub mod standardize;
+
+use glider_core::{EpisodeError, Objective, Outcome, ParamError, Params, TaskConfig, N_FEATURES};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+/// Widest accepted hidden layer in a config.
+pub const MAX_HIDDEN_WIDTH: usize = 4096;
+
+/// Most weights and biases of one network in a config (2^24: 64 MiB of
+/// f32, times the optimiser's copies).
+pub const MAX_NETWORK_PARAMS: usize = 1 << 24;
+
+/// Why training cannot go on (every algorithm).
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// A setting that makes no sense; the message names it.
+    #[error("invalid config: {0}")]
+    InvalidConfig(String),
+    /// An invalid body (β, ρ*) or task (substeps) setting.
+    #[error("invalid config: body or task")]
+    Param(#[source] ParamError),
+    /// Settings the exported policy's metadata would not pass.
+    #[error("invalid config: substeps = {substeps}")]
+    Metadata {
+        /// The substeps asked for.
+        substeps: u32,
+        /// The runtime's objection.
+        #[source]
+        source: policy_runtime::DecodeError,
+    },
+    /// A non-finite loss, gradient or weight.
+    #[error("training diverged at gradient step {grad_step}: {what} is not finite")]
+    Diverged {
+        /// Gradient steps taken before the failure.
+        grad_step: u64,
+        /// What went non-finite.
+        what: &'static str,
+    },
+    /// The worker threads could not be started.
+    #[error("cannot start the worker threads")]
+    Threads(#[source] std::io::Error),
+    /// The simulation refused a start or a step.
+    #[error("episode")]
+    Episode(#[source] EpisodeError),
+    /// Reading, writing or decoding a checkpoint.
+    #[error(transparent)]
+    Checkpoint(#[from] checkpoint::CheckpointError),
+}
+
+/// The settings every algorithm has, with the same meaning (task, body,
+/// network, seed, threads, checkpoints): the fields of the same names in
+/// each algorithm's config.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shared {
+    /// Time- or energy-optimal task.
+    pub objective: Objective,
+    /// Aspect ratio β of the body.
+    pub body_beta: f64,
+    /// Density ratio ρ* of the body.
+    pub body_rho: f64,
+    /// RK4 substeps per control interval.
+    pub substeps: u32,
+    /// Seed of the one random generator of the run.
+    pub seed: u64,
+    /// Hidden layer widths (softsign).
+    pub hidden: Vec<usize>,
+    /// Threads that split each gradient batch.
+    pub threads: usize,
+    /// Checkpoint every this many episodes (0: only at the end).
+    pub checkpoint_every: u64,
+    /// Environment steps before the first gradient step.
+    pub warmup_steps: usize,
+}
+
+impl Shared {
+    /// The body's parameters.
+    ///
+    /// # Errors
+    /// [`TrainError::Param`] for an invalid β or ρ*.
+    pub fn body(&self) -> Result<Params<f64>, TrainError> {
+        Params::new(self.body_beta, self.body_rho).map_err(TrainError::Param)
+    }
+
+    /// The task (paper settings with [`Shared::substeps`]).
+    pub fn task(&self) -> TaskConfig<f64> {
+        TaskConfig::new(self.objective).with_substeps(self.substeps)
+    }
+
+    /// Layer widths of a network with `outputs` outputs: 7 features in.
+    pub fn layer_sizes(&self, outputs: usize) -> Vec<usize> {
+        let mut s = vec![N_FEATURES];
+        s.extend_from_slice(&self.hidden);
+        s.push(outputs);
+        s
+    }
+
+    /// Checks the shared settings: network sizes (for `outputs` outputs),
+    /// threads against the batch, body, task and the exported metadata.
+    ///
+    /// # Errors
+    /// [`TrainError::InvalidConfig`], [`TrainError::Param`],
+    /// [`TrainError::Metadata`].
+    pub fn validate(&self, outputs: usize, batch_size: usize) -> Result<(), TrainError> {
+        let bad = |m: String| Err(TrainError::InvalidConfig(m));
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(format!(
+                "hidden must be non-empty widths > 0, got {:?}",
+                self.hidden
+            ));
+        }
+        // Sizes before anything is allocated.
+        if self.hidden.len() > policy_runtime::MAX_HIDDEN_LAYERS
+            || self.hidden.iter().any(|&h| h > MAX_HIDDEN_WIDTH)
+        {
+            return bad(format!(
+                "hidden must have at most {} layers of at most {MAX_HIDDEN_WIDTH} neurons, got {:?}",
+                policy_runtime::MAX_HIDDEN_LAYERS,
+                self.hidden
+            ));
+        }
+        let sizes = self.layer_sizes(outputs);
+        let params: usize = sizes.windows(2).map(|w| w[1] * (w[0] + 1)).sum();
+        if params > MAX_NETWORK_PARAMS {
+            return bad(format!(
+                "hidden = {:?} gives {params} network parameters, more than {MAX_NETWORK_PARAMS}",
+                self.hidden
+            ));
+        }
+        if self.threads == 0 || self.threads > 64 || self.threads > batch_size {
+            return bad(format!(
+                "threads must lie in 1..=min(64, batch_size), got {}",
+                self.threads
+            ));
+        }
+        self.task().validate().map_err(TrainError::Param)?;
+        self.body()?;
+        // The exported policy's metadata must pass the runtime's checks.
+        let md = policy_runtime::Metadata {
+            beta: self.body_beta,
+            rho: self.body_rho,
+            objective: self.objective,
+            dt: self.task().dt,
+            substeps: self.substeps,
+            seed: self.seed,
+            training_steps: 0,
+            eval: None,
+        };
+        md.check().map_err(|source| TrainError::Metadata {
+            substeps: self.substeps,
+            source,
+        })
+    }
+}
+
+/// A finite and positive setting, or an error naming it.
+///
+/// # Errors
+/// [`TrainError::InvalidConfig`].
+pub fn positive(name: &str, v: f64) -> Result<(), TrainError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(TrainError::InvalidConfig(format!(
+            "{name} must be finite and positive, got {v}"
+        )))
+    }
+}
+
+/// A setting in `lo..hi` (`closed`: `lo..=hi`), or an error naming it.
+///
+/// # Errors
+/// [`TrainError::InvalidConfig`].
+pub fn in_range(name: &str, v: f64, lo: f64, hi: f64, closed: bool) -> Result<(), TrainError> {
+    let ok = v >= lo && if closed { v <= hi } else { v < hi };
+    if ok {
+        Ok(())
+    } else {
+        let close = if closed { ']' } else { ')' };
+        Err(TrainError::InvalidConfig(format!(
+            "{name} must lie in [{lo}, {hi}{close}, got {v}"
+        )))
+    }
+}
+
+/// An algorithm's settings: a flat TOML table (`glider train --config`),
+/// with the [`Shared`] fields among its own.
+pub trait AlgoConfig:
+    Clone + std::fmt::Debug + Default + PartialEq + Serialize + DeserializeOwned
+{
+    /// The shared settings.
+    fn shared(&self) -> Shared;
+    /// Sets the shared settings (the command line's overrides).
+    fn set_shared(&mut self, s: Shared);
+    /// Writes the objective-dependent defaults into the config, so that the
+    /// run directory records what the run uses.
+    fn resolve(&mut self) {}
+    /// Refuses settings that make no sense, with a message naming the field.
+    ///
+    /// # Errors
+    /// [`TrainError::InvalidConfig`] and the other config errors.
+    fn validate(&self) -> Result<(), TrainError>;
+}
+
+/// The counters of a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Environment steps taken.
+    pub env_steps: u64,
+    /// Gradient steps taken.
+    pub grad_steps: u64,
+}
+
+/// What one training episode did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeSummary {
+    /// Episode number (1-based).
+    pub episode: u64,
+    /// Environment steps taken in total after this episode.
+    pub env_steps: u64,
+    /// Gradient steps taken in total after this episode.
+    pub grad_steps: u64,
+    /// Final x.
+    pub x_t: f64,
+    /// Final θ wrapped into [0, 2π).
+    pub theta_t: f64,
+    /// Flight time.
+    pub t: f64,
+    /// Control energy ∫τ² dt.
+    pub e: f64,
+    /// Sum of the unscaled rewards.
+    pub ret: f64,
+    /// How it ended.
+    pub outcome: Outcome,
+}
+
+/// A training algorithm: its state serialises whole (a checkpoint) between
+/// episodes.
+pub trait Algorithm: Sized + Serialize + DeserializeOwned {
+    /// The name on the command line (`--algo`), in checkpoints and in
+    /// `config.toml` (at most [`checkpoint::ALGO_LEN`] bytes).
+    const NAME: &'static str;
+    /// Its settings.
+    type Config: AlgoConfig;
+    /// A fresh run.
+    ///
+    /// # Errors
+    /// An invalid config.
+    fn new(cfg: Self::Config) -> Result<Self, TrainError>;
+    /// The run's settings.
+    fn config(&self) -> &Self::Config;
+    /// Flies one training episode, learning during or after it.
+    ///
+    /// # Errors
+    /// [`TrainError::Diverged`] (the state is not to be used further),
+    /// [`TrainError::Episode`].
+    fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError>;
+    /// The counters.
+    fn counters(&self) -> Counters;
+    /// The actor to evaluate and export: `None` before training starts.
+    fn actor(&self) -> Option<evaluate::Actor<'_>>;
+    /// A short status for the progress line (e.g. `σ 0.447 β 0.900`).
+    fn status(&self) -> String;
+    /// Rebuilds what a checkpoint does not hold (indices), after loading.
+    fn after_load(&mut self) {}
+
+    /// Writes the whole state to `path` ([`checkpoint::save`]).
+    ///
+    /// # Errors
+    /// [`TrainError::Checkpoint`].
+    fn save(&self, path: &std::path::Path) -> Result<(), TrainError> {
+        Ok(checkpoint::save(self, path)?)
+    }
+
+    /// Reads a state written by [`Algorithm::save`], refusing any damage
+    /// and another algorithm's checkpoint.
+    ///
+    /// # Errors
+    /// [`TrainError::Checkpoint`] or an invalid config.
+    fn load(path: &std::path::Path) -> Result<Self, TrainError> {
+        let mut a: Self = checkpoint::load(path)?;
+        a.config().validate()?;
+        a.after_load();
+        Ok(a)
+    }
+}
+
+/// The algorithm names `glider train --algo` accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum AlgoName {
+    /// Racer with ReF-ER (paper section 3.1; the default).
+    Racer,
+    /// Normalised advantage functions (Gu et al. 2016).
+    Naf,
+    /// Proximal policy optimisation (Schulman et al. 2017).
+    Ppo,
+}
+
+impl AlgoName {
+    /// The name as in checkpoints and configs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlgoName::Racer => "racer",
+            AlgoName::Naf => "naf",
+            AlgoName::Ppo => "ppo",
+        }
+    }
+
+    /// The name for `s`, if it is one.
+    pub fn parse(s: &str) -> Option<Self> {
+        [AlgoName::Racer, AlgoName::Naf, AlgoName::Ppo]
+            .into_iter()
+            .find(|a| a.as_str() == s)
+    }
+}
+
+/// Draws a standard normal number (Box–Muller, one draw per call, the
+/// cosine branch) from `rng`: two uniforms per call.
+pub fn normal<G: rand::Rng>(rng: &mut G) -> f64 {
+    let u1: f64 = rng.gen();
+    let u2: f64 = rng.gen();
+    (-2.0 * (1.0 - u1).ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// A standard normal number redrawn beyond ±3 ([`normal`] until |z| ≤ 3).
+pub fn truncated_normal<G: rand::Rng>(rng: &mut G) -> f64 {
+    loop {
+        let z = normal(rng);
+        if z.abs() <= 3.0 {
+            return z;
+        }
+    }
+}
+
+/// Parses an objective name (`time` / `energy`) on the command line.
+///
+/// # Errors
+/// A message listing the names.
+pub fn parse_objective(s: &str) -> Result<Objective, String> {
+    match s {
+        "time" => Ok(Objective::Time),
+        "energy" => Ok(Objective::Energy),
+        _ => Err("expected `time` or `energy`".into()),
+    }
+}

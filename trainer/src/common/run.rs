@@ -1,0 +1,569 @@
+//! The training-run loop as a library, for any [`Algorithm`]: the run
+//! directory (`config.toml`, `run.json`, `checkpoint.bin`, `best.bin`,
+//! `episodes.csv`, `evals.csv`), the periodic deterministic evaluation,
+//! checkpoints, resume (bit for bit the uninterrupted run), keep-best, and
+//! the export of the policy file with its JSON report. `glider train` is a
+//! thin layer over [`Run`].
+
+use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
+use crate::common::evaluate::{actor_spec, encode_spec, evaluate};
+use crate::common::{AlgoConfig, Algorithm, TrainError};
+use crate::eval::{EvalError, Flight, Precision};
+use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
+use glider_core::{Objective, Outcome, THETA_GOAL_DEG, THETA_TOLERANCE_DEG, X_GOAL, X_TOLERANCE};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Default training budget in environment steps: about what the 2-core
+/// development machine trains in 30 minutes with Racer's default config
+/// (3.69 M for the time task in the seed study, 2 threads, one run at a
+/// time).
+pub const DEFAULT_STEPS: u64 = 3_600_000;
+
+/// Why a run cannot be started, resumed or finished.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A setting refused before anything is written; the message says why.
+    #[error("{0}")]
+    Refused(String),
+    /// The algorithm refused its config, or a checkpoint.
+    #[error(transparent)]
+    Train(#[from] TrainError),
+    /// Training went non-finite.
+    #[error(
+        "no policy written; the last good checkpoint is {checkpoint} (episode {episodes} or earlier)"
+    )]
+    Diverged {
+        /// The run's checkpoint.
+        checkpoint: PathBuf,
+        /// Episodes finished.
+        episodes: u64,
+        /// The divergence.
+        #[source]
+        source: TrainError,
+    },
+    /// A CSV log.
+    #[error(transparent)]
+    Log(#[from] LogError),
+    /// An evaluation or the export.
+    #[error(transparent)]
+    Eval(#[from] EvalError),
+    /// A file that cannot be read.
+    #[error(transparent)]
+    Input(#[from] crate::fsio::InputError),
+    /// A file that cannot be written.
+    #[error("writing {path}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// `run.json` that does not parse, or a report that does not serialise.
+    #[error("{path}")]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// A config that does not serialise.
+    #[error("config")]
+    Toml(#[source] toml::ser::Error),
+}
+
+/// What a run directory remembers besides the checkpoint (`run.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// The policy file to write.
+    pub out: PathBuf,
+    /// Environment steps to train for, in total across resumes.
+    pub steps: u64,
+    /// Whether the best evaluation is exported instead of the last network.
+    pub keep_best: bool,
+    /// Evaluate every this many episodes.
+    pub eval_every: u64,
+    /// Wall-clock seconds spent up to the last checkpoint.
+    pub wall_s: f64,
+    /// The best evaluation so far.
+    pub best: Option<Best>,
+}
+
+/// The best periodic evaluation of a run.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Best {
+    /// The episode after which it was taken.
+    pub episode: u64,
+    /// Its [`score`].
+    pub score: (u8, f64),
+    /// The flight.
+    pub flight: Flight,
+}
+
+/// Lower is better: (0, cost) for a landing within the paper's tolerance
+/// (0.1 and 1°), else (1, distance to that tolerance: max(|x_T − x_G|/0.1,
+/// |θ_T − θ_G|/1°)), so a landing at the target with a wrong perch angle
+/// does not beat one a little off with the right angle; (2, ∞) for no
+/// landing.
+pub fn score(f: &Flight, objective: Objective) -> (u8, f64) {
+    if f.within(X_TOLERANCE, THETA_TOLERANCE_DEG) {
+        (
+            0,
+            match objective {
+                Objective::Time => f.t,
+                Objective::Energy => f.e,
+            },
+        )
+    } else if f.outcome == Outcome::Landed.name() {
+        let dx = (f.x_t - X_GOAL).abs() / X_TOLERANCE;
+        let dth = (f.theta_t_deg - THETA_GOAL_DEG).abs() / THETA_TOLERANCE_DEG;
+        (1, dx.max(dth))
+    } else {
+        (2, f64::INFINITY)
+    }
+}
+
+/// How a fresh run is set up (besides the algorithm's config).
+#[derive(Clone, Debug, Default)]
+pub struct Fresh {
+    /// Policy file [default: `policies/[ALGO-]OBJECTIVE-bBETA-rRHO.policy`,
+    /// the algorithm's name left out for Racer].
+    pub out: Option<PathBuf>,
+    /// Environment steps [default: [`DEFAULT_STEPS`]].
+    pub steps: Option<u64>,
+    /// Run directory [default: `runs/<policy name>-s<seed>`].
+    pub run_dir: Option<PathBuf>,
+    /// Export the best evaluation instead of the last network.
+    pub keep_best: bool,
+    /// Evaluate every this many episodes.
+    pub eval_every: u64,
+}
+
+/// What a resume may change.
+#[derive(Clone, Debug, Default)]
+pub struct Resume {
+    /// A new total of environment steps.
+    pub steps: Option<u64>,
+    /// Another policy file.
+    pub out: Option<PathBuf>,
+    /// Must match the run's.
+    pub keep_best: bool,
+    /// Must match the run's.
+    pub threads: Option<usize>,
+}
+
+/// One line of progress, after each episode.
+#[derive(Clone, Debug)]
+pub struct Progress {
+    /// The episode.
+    pub episode: u64,
+    /// Environment steps taken.
+    pub env_steps: u64,
+    /// The run's target.
+    pub steps: u64,
+    /// Wall-clock seconds, across resumes.
+    pub wall_s: f64,
+    /// Environment steps per second in this session.
+    pub rate: f64,
+    /// Mean |x_T − x_G| of the last 100 landings.
+    pub mean_dx: f64,
+    /// Mean |θ_T − θ_G| (degrees) of the last 100 landings.
+    pub mean_dtheta: f64,
+    /// The algorithm's status ([`Algorithm::status`]).
+    pub status: String,
+}
+
+impl Progress {
+    /// The progress line.
+    pub fn message(&self) -> String {
+        format!(
+            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | {}",
+            self.episode, self.rate, self.mean_dx, self.mean_dtheta, self.status
+        )
+    }
+}
+
+/// What a finished run exported.
+#[derive(Clone, Debug)]
+pub struct Trained {
+    /// The policy file written.
+    pub out: PathBuf,
+    /// Its deterministic flight from the origin, f64 body.
+    pub eval_f64: Flight,
+    /// The same at f32.
+    pub eval_f32: Flight,
+    /// The episode whose network was exported.
+    pub selected_episode: u64,
+    /// Wall-clock seconds, across resumes.
+    pub wall_s: f64,
+}
+
+/// A run ready to train: the algorithm's state and its run directory.
+pub struct Run<A> {
+    /// The algorithm's state.
+    pub algo: A,
+    /// The run directory.
+    pub dir: PathBuf,
+    /// `run.json`.
+    pub info: RunInfo,
+    resumed: bool,
+}
+
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), RunError> {
+    let text = serde_json::to_string_pretty(v).map_err(|source| RunError::Json {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    write_atomic(path, (text + "\n").as_bytes()).map_err(|source| RunError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The default policy file of a config trained by `algo`.
+pub fn default_out(algo: &str, cfg: &impl AlgoConfig) -> PathBuf {
+    let s = cfg.shared();
+    let prefix = if algo == "racer" {
+        String::new()
+    } else {
+        format!("{algo}-")
+    };
+    PathBuf::from(format!(
+        "policies/{prefix}{}-b{}-r{}.policy",
+        s.objective.name(),
+        s.body_beta,
+        s.body_rho
+    ))
+}
+
+impl<A: Algorithm> Run<A> {
+    /// A fresh run of `cfg`: checks everything first (nothing is created for
+    /// a refused run), then creates the run directory with `config.toml`
+    /// (the config as the run uses it, `algo` first).
+    ///
+    /// # Errors
+    /// [`RunError::Refused`], an invalid config, I/O.
+    pub fn fresh(mut cfg: A::Config, f: Fresh) -> Result<Self, RunError> {
+        // Record the objective-dependent settings the run uses.
+        cfg.resolve();
+        cfg.validate()?;
+        let s = cfg.shared();
+        let steps = f.steps.unwrap_or(DEFAULT_STEPS);
+        if steps <= s.warmup_steps as u64 {
+            return Err(RunError::Refused(format!(
+                "--steps {steps} is not more than warmup_steps ({}): training would not start",
+                s.warmup_steps
+            )));
+        }
+        let out = f.out.unwrap_or_else(|| default_out(A::NAME, &cfg));
+        let stem = out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let dir = f
+            .run_dir
+            .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-s{}", s.seed)));
+        check_writable(&out).map_err(RunError::Refused)?;
+        let algo = A::new(cfg)?;
+        std::fs::create_dir_all(&dir).map_err(|source| RunError::Write {
+            path: dir.clone(),
+            source,
+        })?;
+        let config_toml = dir.join("config.toml");
+        let text = toml::to_string(algo.config()).map_err(RunError::Toml)?;
+        let text = format!("algo = \"{}\"\n{text}", A::NAME);
+        write_atomic(&config_toml, text.as_bytes()).map_err(|source| RunError::Write {
+            path: config_toml,
+            source,
+        })?;
+        let info = RunInfo {
+            out,
+            steps,
+            keep_best: f.keep_best,
+            eval_every: f.eval_every,
+            wall_s: 0.0,
+            best: None,
+        };
+        Ok(Self {
+            algo,
+            dir,
+            info,
+            resumed: false,
+        })
+    }
+
+    /// The run in `dir`, from its last checkpoint.
+    ///
+    /// # Errors
+    /// [`RunError::Refused`] for a change that would alter the result, a
+    /// damaged or another algorithm's checkpoint, I/O.
+    pub fn resume(dir: &Path, r: Resume) -> Result<Self, RunError> {
+        let algo = A::load(&dir.join("checkpoint.bin"))?;
+        let run_json = dir.join("run.json");
+        let text = read_text(&run_json, MAX_CONFIG_BYTES)?;
+        let mut info: RunInfo = serde_json::from_str(&text).map_err(|source| RunError::Json {
+            path: run_json.clone(),
+            source,
+        })?;
+        if let Some(s) = r.steps {
+            info.steps = s;
+        }
+        if let Some(o) = r.out {
+            info.out = o;
+        }
+        if r.keep_best && !info.keep_best {
+            return Err(RunError::Refused(
+                "--keep-best must be given when the run starts (the run did not keep its best evaluations)".into(),
+            ));
+        }
+        let threads = algo.config().shared().threads;
+        if let Some(t) = r.threads {
+            if t != threads {
+                return Err(RunError::Refused(format!(
+                    "--threads {t} differs from the run's {threads} (the result would change)"
+                )));
+            }
+        }
+        check_writable(&info.out).map_err(RunError::Refused)?;
+        Ok(Self {
+            algo,
+            dir: dir.to_path_buf(),
+            info,
+            resumed: true,
+        })
+    }
+
+    /// Trains until the run's steps (or `minutes` of wall-clock across
+    /// resumes, at an episode end), checkpointing, then exports the policy
+    /// file and its JSON report. `progress` sees every episode.
+    ///
+    /// # Errors
+    /// [`RunError::Diverged`], I/O.
+    pub fn train(
+        self,
+        minutes: Option<f64>,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<Trained, RunError> {
+        let Run {
+            mut algo,
+            dir,
+            mut info,
+            resumed,
+        } = self;
+        let name = info
+            .out
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "policy".into());
+        let keep = resumed.then_some(algo.counters().episodes);
+        let mut episodes_csv = Log::<EpisodeRow>::open(&dir.join("episodes.csv"), keep)?;
+        let mut evals_csv = Log::<EvalRow>::open(&dir.join("evals.csv"), keep)?;
+        let ckpt = dir.join("checkpoint.bin");
+        let shared = algo.config().shared();
+        let start = Instant::now();
+        let wall0 = info.wall_s;
+        let steps0 = algo.counters().env_steps;
+        let mut landings: VecDeque<(f64, f64)> = VecDeque::new();
+        let save = |algo: &A,
+                    info: &mut RunInfo,
+                    ep: &mut Log<EpisodeRow>,
+                    ev: &mut Log<EvalRow>|
+         -> Result<(), RunError> {
+            // The rows up to this checkpoint reach the disk before it does.
+            ep.sync()?;
+            ev.sync()?;
+            info.wall_s = wall0 + start.elapsed().as_secs_f64();
+            // run.json before the checkpoint: after a kill between the two,
+            // the resumed run replays the episodes since the older
+            // checkpoint and finds the same evaluations, none better
+            // (strictly) than the best already recorded, so the result is
+            // the uninterrupted one's.
+            write_json(&dir.join("run.json"), info)?;
+            algo.save(&ckpt)?;
+            Ok(())
+        };
+        let deadline = minutes.map(|m| m * 60.0);
+        while algo.counters().env_steps < info.steps {
+            if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
+                break;
+            }
+            let s = match algo.run_episode() {
+                Ok(s) => s,
+                Err(source @ TrainError::Diverged { .. }) => {
+                    return Err(RunError::Diverged {
+                        checkpoint: ckpt,
+                        episodes: algo.counters().episodes,
+                        source,
+                    })
+                }
+                Err(e) => return Err(e.into()),
+            };
+            episodes_csv.write(&EpisodeRow::of(&s))?;
+            if s.outcome == Outcome::Landed {
+                landings.push_back((
+                    (s.x_t - X_GOAL).abs(),
+                    (s.theta_t.to_degrees() - THETA_GOAL_DEG).abs(),
+                ));
+                if landings.len() > 100 {
+                    landings.pop_front();
+                }
+            }
+            if algo.actor().is_some() && s.episode % info.eval_every == 0 {
+                let f = evaluate(&algo, Precision::F64)?;
+                let wall = wall0 + start.elapsed().as_secs_f64();
+                evals_csv.write(&EvalRow {
+                    episode: s.episode,
+                    env_steps: s.env_steps,
+                    grad_steps: s.grad_steps,
+                    wall_s: wall,
+                    outcome: f.outcome.clone(),
+                    x_t: f.x_t,
+                    theta_t_deg: f.theta_t_deg,
+                    t: f.t,
+                    e: f.e,
+                })?;
+                let sc = score(&f, shared.objective);
+                if info.best.as_ref().map_or(true, |b| sc < b.score) {
+                    if info.keep_best {
+                        algo.save(&dir.join("best.bin"))?;
+                    }
+                    info.best = Some(Best {
+                        episode: s.episode,
+                        score: sc,
+                        flight: f,
+                    });
+                }
+            }
+            let n = landings.len().max(1) as f64;
+            let (dx, dth) = landings
+                .iter()
+                .fold((0.0, 0.0), |(a, b), (x, t)| (a + x, b + t));
+            let env_steps = algo.counters().env_steps;
+            progress(&Progress {
+                episode: s.episode,
+                env_steps,
+                steps: info.steps,
+                wall_s: wall0 + start.elapsed().as_secs_f64(),
+                rate: (env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9),
+                mean_dx: dx / n,
+                mean_dtheta: dth / n,
+                status: algo.status(),
+            });
+            if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
+                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+            }
+        }
+        save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+        export(algo, &dir, &info, &name)
+    }
+}
+
+/// The JSON written beside the policy file.
+#[derive(Serialize)]
+struct Report<'a, C> {
+    policy: String,
+    algo: &'static str,
+    config: &'a C,
+    episodes: u64,
+    env_steps: u64,
+    grad_steps: u64,
+    wall_s: f64,
+    selected_episode: u64,
+    eval_f64: &'a Flight,
+    eval_f32: &'a Flight,
+}
+
+/// Writes the policy file of the last network (or, with keep-best, of the
+/// best evaluation's) and its JSON report.
+fn export<A: Algorithm>(
+    last: A,
+    dir: &Path,
+    info: &RunInfo,
+    name: &str,
+) -> Result<Trained, RunError> {
+    let (exported, selected) = match (&info.best, info.keep_best) {
+        (Some(b), true) => (A::load(&dir.join("best.bin"))?, b.episode),
+        _ => {
+            let e = last.counters().episodes;
+            (last, e)
+        }
+    };
+    let eval_f64 = evaluate(&exported, Precision::F64)?;
+    let eval_f32 = evaluate(&exported, Precision::F32)?;
+    let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
+    let bytes = encode_spec(&spec)?;
+    let write_err = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RunError::Write { path, source }
+    };
+    if let Some(parent) = info.out.parent() {
+        std::fs::create_dir_all(parent).map_err(write_err(parent))?;
+    }
+    write_atomic(&info.out, bytes.as_bytes()).map_err(write_err(&info.out))?;
+    let c = exported.counters();
+    let report = Report {
+        policy: info.out.display().to_string(),
+        algo: A::NAME,
+        config: exported.config(),
+        episodes: c.episodes,
+        env_steps: c.env_steps,
+        grad_steps: c.grad_steps,
+        wall_s: info.wall_s,
+        selected_episode: selected,
+        eval_f64: &eval_f64,
+        eval_f32: &eval_f32,
+    };
+    write_json(&info.out.with_extension("json"), &report)?;
+    Ok(Trained {
+        out: info.out.clone(),
+        eval_f64,
+        eval_f32,
+        selected_episode: selected,
+        wall_s: info.wall_s,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flight(outcome: &str, x_t: f64, theta_t_deg: f64, t: f64, e: f64) -> Flight {
+        Flight {
+            outcome: outcome.into(),
+            x_t,
+            theta_t_deg,
+            t,
+            e,
+            steps: 0,
+            precision: Precision::F64,
+            x0: 0.0,
+            theta0: 0.0,
+            rows: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn keep_best_ranking() {
+        let (time, energy) = (Objective::Time, Objective::Energy);
+        let at_figure = flight("landed", 100.05, 45.5, 130.0, 9.0);
+        let faster = flight("landed", 99.95, 44.5, 125.0, 12.0);
+        let wrong_angle = flight("landed", 100.001, 103.0, 110.0, 2.0);
+        let near = flight("landed", 100.3, 46.0, 140.0, 2.0);
+        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
+        // Within tolerance: least T (time) or E (energy).
+        assert!(score(&faster, time) < score(&at_figure, time));
+        assert!(score(&at_figure, energy) < score(&faster, energy));
+        // Any landing within tolerance beats every other flight.
+        assert!(score(&at_figure, time) < score(&wrong_angle, time));
+        // Outside it, distance to the tolerance in units of it: 3 (x off by
+        // 0.3) beats 58 (perch 58° off), whatever the cost.
+        let (tier, d) = score(&near, time);
+        assert!(tier == 1 && (d - 3.0).abs() < 1e-9, "{d}");
+        assert!(score(&near, time) < score(&wrong_angle, time));
+        assert!(score(&wrong_angle, energy) < score(&oob, energy));
+    }
+}
