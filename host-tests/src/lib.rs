@@ -360,7 +360,7 @@ impl FlightSetup {
         Self {
             beta: m.beta as f32,
             rho: m.rho as f32,
-            objective: m.objective.into(),
+            objective: m.objective,
             dt: m.dt as f32,
             substeps: m.substeps,
         }

@@ -14,7 +14,8 @@ use host_tests::{committed_policies, const_controller, fresh_temp_dir, glider_bi
 use policy_runtime::{AlignedBytes, DynController, PolicyView};
 use std::path::Path;
 use std::process::Command;
-use trainer::eval::{actor_spec, encode_spec, fly, Precision};
+use trainer::common::evaluate::{actor_spec, encode_spec};
+use trainer::eval::{fly, Precision};
 mod common;
 
 /// One row: t, x, y, θ, u, v, w, τ (τ of the interval that starts here; the
@@ -30,7 +31,7 @@ fn own_flight(bytes: &[u8], x0: f64, theta0: f64) -> (Vec<Row>, String, u32, f32
     let mut ctl = DynController::new(view).expect("glider policy");
     let fixed = const_controller(bytes).map(|r| r.expect("valid policy"));
     let params = Params::<f32>::new(md.beta as f32, md.rho as f32).expect("body");
-    let objective: Objective = md.objective.into();
+    let objective: Objective = md.objective;
     let mut task = TaskConfig::<f32>::new(objective).with_substeps(md.substeps);
     task.dt = md.dt as f32;
     let start = State {

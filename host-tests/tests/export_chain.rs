@@ -12,7 +12,8 @@ use policy_runtime::{
 };
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use trainer::eval::{actor_spec, encode_spec, fly, Precision};
+use trainer::common::evaluate::{actor_spec, encode_spec};
+use trainer::eval::{fly, Precision};
 mod common;
 
 /// A trainer network of hidden widths `hidden`, exported by the trainer.

@@ -22,7 +22,7 @@
 //! * along flights flown by `trainer::eval::fly` at f32 itself, every
 //!   torque it recorded equals `Controller::torque` of the recorded state
 //!   bit for bit;
-//! * the trainer's batched training pass (`trainer::nn::Mlp::forward`,
+//! * the trainer's batched training pass (`trainer::common::net::Mlp::forward`,
 //!   matrixmultiply's sgemm, reordered sums, possibly FMA) differs from the
 //!   runtime's sequential pass by at most twice a per-sample forward error
 //!   bound (see [`ErrorBound`]); the largest absolute, relative and ULP
@@ -39,9 +39,11 @@ use policy_runtime::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::OnceLock;
-use trainer::eval::{actor_spec, encode_spec, fly, Precision};
-use trainer::nn::{Mlp, Tape};
-use trainer::racer::{Config, Racer, Standardizer, OUT_M};
+use trainer::common::evaluate::{actor_spec, encode_spec};
+use trainer::eval::{fly, Precision};
+use trainer::common::net::{Mlp, Tape};
+use trainer::common::standardize::Standardizer;
+use trainer::racer::{Config, Racer, OUT_M};
 
 /// States per network: 10⁵ in release (CI), fewer in a debug build.
 fn counts() -> (usize, usize, usize) {

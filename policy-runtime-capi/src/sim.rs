@@ -94,7 +94,7 @@ pub unsafe extern "C" fn glider_sim_init(
     let Ok(params) = Params::<f32>::new(m.beta as f32, m.rho as f32) else {
         return GliderStatus::SimRejected;
     };
-    let mut task = TaskConfig::<f32>::new(m.objective.into()).with_substeps(m.substeps);
+    let mut task = TaskConfig::<f32>::new(m.objective).with_substeps(m.substeps);
     task.dt = m.dt as f32;
     let Ok(episode) = Episode::new(params, task, origin_start()) else {
         return GliderStatus::SimRejected;

@@ -2,7 +2,7 @@
 //! (f32 or f64) → observation → standardisation → forward pass → torque.
 //!
 //! Every user calls these functions: the training rollouts
-//! (`trainer/src/racer.rs`), `glider eval` at both body precisions, the host
+//! (`trainer/src/common/env.rs`), `glider eval` at both body precisions, the host
 //! tests, the firmware and the C ABI (`policy-runtime-capi`). The steps are
 //! specified in `docs/policy-format.md` ("The controller").
 

@@ -5,7 +5,7 @@
 
 use glider_core::{Episode, Objective, Params, State, TaskConfig};
 use policy_runtime::{observation, squash, AlignedBytes, DynController, PolicyView};
-use trainer::eval::actor_spec;
+use trainer::common::evaluate::actor_spec;
 use trainer::racer::{Config, Racer, OUT_M};
 
 fn tiny() -> Config {

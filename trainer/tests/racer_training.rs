@@ -118,8 +118,8 @@ fn a_non_finite_weight_stops_training() {
         Err(RacerError::Diverged { .. }) => {}
         other => panic!("expected divergence, got {other:?}"),
     }
-    assert!(trainer::eval::actor_spec(&r, "nan", None)
-        .map(|s| trainer::eval::encode_spec(&s).is_err())
+    assert!(trainer::common::evaluate::actor_spec(&r, "nan", None)
+        .map(|s| trainer::common::evaluate::encode_spec(&s).is_err())
         .unwrap_or(true));
 }
 
@@ -129,8 +129,8 @@ fn exported_actor_is_the_trained_mean() {
     while r.norm.is_none() || r.grad_steps < 200 {
         r.run_episode().unwrap();
     }
-    let spec = trainer::eval::actor_spec(&r, "t", None).unwrap();
-    let bytes = trainer::eval::encode_spec(&spec).unwrap();
+    let spec = trainer::common::evaluate::actor_spec(&r, "t", None).unwrap();
+    let bytes = trainer::common::evaluate::encode_spec(&spec).unwrap();
     let view = policy_runtime::PolicyView::from_bytes(bytes.as_bytes()).unwrap();
     let mut scratch = vec![0.0; view.arch().scratch_len()];
     let mut out = [0.0f32];

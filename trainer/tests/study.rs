@@ -209,13 +209,13 @@ fn study_cli_errors() {
     let o = glider(&["study", "--run", s(&runs[0]), "--dx", "-1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--dx must be finite and positive"));
-    // A damaged evals.csv names the file and row.
+    // A damaged evals.csv names the file and line.
     let bad = run_dir("bad", "time", 4, &[(10, 1.0, "landed", 1.0, 1.0, 1.0, 1.0)]);
     std::fs::write(bad.join("evals.csv"), "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n10,2000,1900,zz,landed,1,1,1,1\n").unwrap();
     let o = glider(&["study", "--run", s(&bad)]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("evals.csv") && err.contains("row 1") && err.contains("\"zz\""),
+        err.contains("evals.csv") && err.contains("line: 2") && err.contains("invalid float"),
         "{err}"
     );
     assert!(learning_curve(&bad.join("missing.csv"), 10).is_err());

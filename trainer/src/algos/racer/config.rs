@@ -256,7 +256,7 @@ mod tests {
         assert_eq!(time.gamma(), 0.99);
         assert_eq!(time.memory_size(), 1 << 17);
         let energy = Config {
-            objective: ObjectiveName::Energy,
+            objective: Objective::Energy,
             ..Config::default()
         };
         assert_eq!(energy.gamma(), 1.0);
@@ -277,8 +277,8 @@ mod tests {
             threads: 1,
             ..Config::default()
         };
-        assert!(big(ObjectiveName::Energy).validate().is_ok());
-        let e = big(ObjectiveName::Time).validate().unwrap_err().to_string();
+        assert!(big(Objective::Energy).validate().is_ok());
+        let e = big(Objective::Time).validate().unwrap_err().to_string();
         assert!(e.contains("memory_size (131072)"), "{e}");
     }
 
