@@ -201,3 +201,45 @@ mod tests {
         assert_eq!(count.load(Ordering::Relaxed), 2);
     }
 }
+
+/// Runs `work(k, &mut workers[k])` for every worker: on the calling thread
+/// for one worker, else on `pool` (created, or re-created for another
+/// count, on first use and kept). Each worker computes its part of a batch;
+/// the caller sums the parts in worker order, so the result depends on the
+/// number of workers only.
+///
+/// # Errors
+/// The pool's threads could not be started.
+pub fn for_each_worker<W: Send>(
+    pool: &mut Option<Arc<SpinPool>>,
+    workers: &mut [W],
+    work: &(dyn Fn(usize, &mut W) + Sync),
+) -> std::io::Result<()> {
+    let n = workers.len();
+    if n == 1 {
+        work(0, &mut workers[0]);
+        return Ok(());
+    }
+    let p = match pool {
+        Some(p) if p.threads() == n => p.clone(),
+        _ => {
+            let p = Arc::new(SpinPool::new(n)?);
+            *pool = Some(p.clone());
+            p
+        }
+    };
+    let slots: Vec<Mutex<&mut W>> = workers.iter_mut().map(Mutex::new).collect();
+    // A panic in a worker is a bug; `run` passes it on.
+    p.run(&|k| {
+        let mut w = slots[k].lock().unwrap_or_else(|e| e.into_inner());
+        work(k, &mut w);
+    });
+    Ok(())
+}
+
+/// The `k`-th of `parts` contiguous chunks of `0..n` (the first ones one
+/// longer where `n` does not divide).
+pub fn chunk(n: usize, parts: usize, k: usize) -> std::ops::Range<usize> {
+    let size = n.div_ceil(parts.max(1));
+    (k * size).min(n)..((k + 1) * size).min(n)
+}

@@ -5,6 +5,7 @@
 //! - [`naf`]: normalised advantage functions (Gu et al. 2016, paper section 4);
 //! - [`ppo`]: proximal policy optimisation (Schulman et al. 2017, paper section 4).
 
+pub mod naf;
 pub mod racer;
 
 use crate::common::{AlgoConfig, AlgoName, Algorithm};
@@ -54,7 +55,8 @@ fn accepts<C: AlgoConfig>(key: &str, value: &toml::Value) -> bool {
 fn field_of(a: AlgoName, key: &str, value: &toml::Value) -> bool {
     match a {
         AlgoName::Racer => accepts::<racer::Config>(key, value),
-        AlgoName::Naf | AlgoName::Ppo => false,
+        AlgoName::Naf => accepts::<naf::Config>(key, value),
+        AlgoName::Ppo => false,
     }
 }
 

@@ -100,7 +100,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         }
         return match algo {
             AlgoName::Racer => resume::<trainer::algos::racer::Racer>(dir, &a),
-            AlgoName::Naf | AlgoName::Ppo => bail!("{name} is not available in this build"),
+            AlgoName::Naf => resume::<trainer::algos::naf::Naf>(dir, &a),
+            AlgoName::Ppo => bail!("{name} is not available in this build"),
         };
     }
     let (mut table, path) = match &a.config {
@@ -126,7 +127,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
     }
     match a.algo.or(file_algo).unwrap_or(AlgoName::Racer) {
         AlgoName::Racer => fresh::<trainer::algos::racer::Racer>(table, &path, &a),
-        AlgoName::Naf | AlgoName::Ppo => bail!("this algorithm is not available in this build"),
+        AlgoName::Naf => fresh::<trainer::algos::naf::Naf>(table, &path, &a),
+        AlgoName::Ppo => bail!("this algorithm is not available in this build"),
     }
 }
 
