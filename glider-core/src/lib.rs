@@ -44,10 +44,10 @@ pub mod task;
 pub use integrator::{advance, rk4_step, Interval, IntervalEnd, DEFAULT_SUBSTEPS};
 pub use model::{Closure, Param, ParamError, ParamProblem, Params, State};
 pub use real::Real;
+pub use task::lands_within;
 pub use task::{
     features, ground, height_above_ground, origin_start, training_start, wrap_angle, Episode,
     EpisodeError, Objective, Outcome, Step, TaskConfig, N_FEATURES, THETA_GOAL_DEG,
     THETA_TOLERANCE_DEG, X_GOAL, X_TOLERANCE,
 };
-pub use task::lands_within;
 pub mod digest;

@@ -40,9 +40,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::OnceLock;
 use trainer::common::evaluate::{actor_spec, encode_spec};
-use trainer::eval::{fly, Precision};
 use trainer::common::net::{Mlp, Tape};
 use trainer::common::standardize::Standardizer;
+use trainer::eval::{fly, Precision};
 use trainer::racer::{Config, Racer, OUT_M};
 
 /// States per network: 10⁵ in release (CI), fewer in a debug build.

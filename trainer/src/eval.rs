@@ -130,8 +130,8 @@ fn fly_r<R: Real>(
     theta0: f64,
     precision: Precision,
 ) -> Result<Flight, EvalError> {
-    let params = Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho))
-        .map_err(EvalError::Param)?;
+    let params =
+        Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho)).map_err(EvalError::Param)?;
     let mut task = TaskConfig::<R>::new(md.objective).with_substeps(md.substeps);
     // Fly at the control interval the policy was trained with.
     task.dt = R::from_f64(md.dt);

@@ -5,6 +5,7 @@
 
 pub mod colour;
 pub mod flight;
+pub mod landings;
 pub mod paper;
 pub mod render;
 

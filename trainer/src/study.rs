@@ -8,8 +8,8 @@
 //! median over runs counts a run that never reached it as infinitely slow, so
 //! a median is reported only when more than half of the runs reached it.
 
-use crate::common::csvlog::{self, EpisodeRow, LogError};
 pub use crate::common::csvlog::EvalRow;
+use crate::common::csvlog::{self, EpisodeRow, LogError};
 use glider_core::{Objective, THETA_TOLERANCE_DEG, X_GOAL, X_TOLERANCE};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -6,6 +6,7 @@
 //! - [`ppo`]: proximal policy optimisation (Schulman et al. 2017, paper section 4).
 
 pub mod naf;
+pub mod ppo;
 pub mod racer;
 
 use crate::common::{AlgoConfig, AlgoName, Algorithm};
@@ -56,7 +57,7 @@ fn field_of(a: AlgoName, key: &str, value: &toml::Value) -> bool {
     match a {
         AlgoName::Racer => accepts::<racer::Config>(key, value),
         AlgoName::Naf => accepts::<naf::Config>(key, value),
-        AlgoName::Ppo => false,
+        AlgoName::Ppo => accepts::<ppo::Config>(key, value),
     }
 }
 
@@ -70,10 +71,12 @@ pub fn take_algo(table: &mut toml::Table, path: &Path) -> Result<Option<AlgoName
         return Ok(None);
     };
     let name = v.as_str().unwrap_or_default();
-    AlgoName::parse(name).map(Some).ok_or_else(|| ConfigError::Algo {
-        path: path.into(),
-        what: format!("algo = {v} is not one of racer, naf, ppo"),
-    })
+    AlgoName::parse(name)
+        .map(Some)
+        .ok_or_else(|| ConfigError::Algo {
+            path: path.into(),
+            what: format!("algo = {v} is not one of racer, naf, ppo"),
+        })
 }
 
 /// Algorithm `A`'s config from the fields of a TOML table (without the

@@ -165,7 +165,10 @@ impl AlgoConfig for Config {
         in_range("gamma", self.gamma, 0.0, 1.0, true)?;
         in_range("polyak", self.polyak, 0.0, 1.0, true)?;
         if !(self.l2 >= 0.0 && self.l2.is_finite()) {
-            return bad(format!("l2 must be finite and non-negative, got {}", self.l2));
+            return bad(format!(
+                "l2 must be finite and non-negative, got {}",
+                self.l2
+            ));
         }
         if self.batch_size == 0 || self.batch_size > self.memory_size {
             return bad(format!(
@@ -349,7 +352,11 @@ impl Naf {
             for (j, &(e, t)) in part.iter().enumerate() {
                 let ep = &memory.episodes[e];
                 let done = ep.terminal && t + 1 == ep.len();
-                let v_next = if done { 0.0 } else { next[j * N_OUTPUTS + OUT_V] as f64 };
+                let v_next = if done {
+                    0.0
+                } else {
+                    next[j * N_OUTPUTS + OUT_V] as f64
+                };
                 let o = &out[j * N_OUTPUTS..(j + 1) * N_OUTPUTS];
                 let (loss, d_v, d_l, d_mu) = sample_loss(&SampleIn {
                     v: o[OUT_V] as f64,
@@ -419,7 +426,11 @@ impl Algorithm for Naf {
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
-        let net = Mlp::new(&cfg.shared().layer_sizes(N_OUTPUTS), cfg.output_init_scale, &mut rng);
+        let net = Mlp::new(
+            &cfg.shared().layer_sizes(N_OUTPUTS),
+            cfg.output_init_scale,
+            &mut rng,
+        );
         Ok(Self {
             adam: Adam::new(net.params.len()),
             target: net.clone(),
@@ -518,10 +529,38 @@ mod tests {
     #[test]
     fn naf_loss_gradient_matches_finite_differences() {
         for x in [
-            SampleIn { v: 0.3, l: 0.4, mu: 0.2, a: 0.7, y: 1.5, mu_bound: 2.0 },
-            SampleIn { v: -1.0, l: -1.3, mu: -0.5, a: 0.9, y: -2.0, mu_bound: 2.0 },
-            SampleIn { v: 0.0, l: 2.0, mu: 0.1, a: 0.05, y: 0.3, mu_bound: 2.0 },
-            SampleIn { v: 0.2, l: 0.1, mu: -2.6, a: -2.2, y: 0.3, mu_bound: 2.0 },
+            SampleIn {
+                v: 0.3,
+                l: 0.4,
+                mu: 0.2,
+                a: 0.7,
+                y: 1.5,
+                mu_bound: 2.0,
+            },
+            SampleIn {
+                v: -1.0,
+                l: -1.3,
+                mu: -0.5,
+                a: 0.9,
+                y: -2.0,
+                mu_bound: 2.0,
+            },
+            SampleIn {
+                v: 0.0,
+                l: 2.0,
+                mu: 0.1,
+                a: 0.05,
+                y: 0.3,
+                mu_bound: 2.0,
+            },
+            SampleIn {
+                v: 0.2,
+                l: 0.1,
+                mu: -2.6,
+                a: -2.2,
+                y: 0.3,
+                mu_bound: 2.0,
+            },
         ] {
             let (loss, d_v, d_l, d_mu) = sample_loss(&x);
             let f = |x: &SampleIn| sample_loss(x).0;
@@ -543,7 +582,14 @@ mod tests {
             }
         }
         // Beyond the clamp l gets no gradient; Q is maximal at a = μ.
-        let x = SampleIn { v: 1.0, l: 7.0, mu: 0.0, a: 0.1, y: 0.0, mu_bound: 2.0 };
+        let x = SampleIn {
+            v: 1.0,
+            l: 7.0,
+            mu: 0.0,
+            a: 0.1,
+            y: 0.0,
+            mu_bound: 2.0,
+        };
         assert_eq!(sample_loss(&x).2, 0.0);
         assert_eq!(q_value(&SampleIn { a: 0.0, ..x }), 1.0);
         assert!(q_value(&x) < 1.0);

@@ -5,6 +5,7 @@ use serde::Serialize;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;
+use trainer::plot::landings::{landings_heatmap, RunLandings};
 use trainer::study::{median_or_never, summarize, Figure, RunSummary};
 
 /// Summarise training runs (e.g. one per seed): when each first met the
@@ -33,6 +34,13 @@ pub struct StudyArgs {
     /// Draw the learning curves into this SVG or PNG (by the extension).
     #[arg(long)]
     pub svg: Option<PathBuf>,
+    /// Draw paper Fig. 7 into this SVG or PNG: per run, a heat map of the
+    /// training landings x_T in bins per block of episodes, x_G marked.
+    #[arg(long)]
+    pub landings_svg: Option<PathBuf>,
+    /// Episodes per column of the landings heat map.
+    #[arg(long, default_value_t = 100)]
+    pub landings_block: u64,
     /// Title of the figure.
     #[arg(long, default_value = "learning curves")]
     pub title: String,
@@ -60,6 +68,12 @@ pub fn run(a: StudyArgs) -> Result<()> {
     if let Some(p) = &a.svg {
         // Refuse a figure that cannot be written before writing anything.
         trainer::plot::render::Format::of(p)?;
+    }
+    if let Some(p) = &a.landings_svg {
+        trainer::plot::render::Format::of(p)?;
+    }
+    if a.landings_block == 0 {
+        bail!("--landings-block must be at least 1");
     }
     for (name, v) in [("--dx", a.dx), ("--dtheta", a.dtheta)] {
         if !(v.is_finite() && v > 0.0) {
@@ -174,6 +188,24 @@ pub fn run(a: StudyArgs) -> Result<()> {
             })
             .collect();
         trainer::plot::learning_curves_svg(&series, p, &a.title, Some(a.dx))?;
+        writeln!(rep, "wrote {}", p.display())?;
+    }
+    if let Some(p) = &a.landings_svg {
+        let mut maps = Vec::new();
+        for (d, r) in a.runs.iter().zip(&runs) {
+            let rows = trainer::study::read_episodes(&d.join("episodes.csv"))
+                .with_context(|| format!("run {}", d.display()))?;
+            maps.push(RunLandings {
+                label: format!("{} seed {} ({})", r.algo, r.seed, d.display()),
+                episodes: r.episodes,
+                landings: rows
+                    .iter()
+                    .filter(|e| e.landed())
+                    .map(|e| (e.episode, e.x_t))
+                    .collect(),
+            });
+        }
+        landings_heatmap(&maps, a.landings_block, p, "training landings x_T")?;
         writeln!(rep, "wrote {}", p.display())?;
     }
     std::io::stdout().write_all(rep.as_bytes())?;

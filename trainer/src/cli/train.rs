@@ -16,10 +16,10 @@ use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 /// for the paper's comparison (section 4).
 #[derive(Debug, Args)]
 pub struct TrainArgs {
-    /// The algorithm [default: racer, or the config file's `algo`; on
-    /// resume, the checkpoint's].
-    #[arg(long, value_enum)]
-    pub algo: Option<AlgoName>,
+    /// The algorithm: racer, naf or ppo [default: racer, or the config
+    /// file's `algo`; on resume, the checkpoint's].
+    #[arg(long)]
+    pub algo: Option<String>,
     /// Time- or energy-optimal [config default: time].
     #[arg(long, value_parser = trainer::common::parse_objective)]
     pub objective: Option<Objective>,
@@ -86,12 +86,22 @@ pub fn run(a: TrainArgs) -> Result<()> {
     if a.eval_every == 0 {
         bail!("--eval-every must be at least 1");
     }
+    let asked = match a.algo.as_deref() {
+        None => None,
+        Some(s) => match AlgoName::parse(s) {
+            Some(x) => Some(x),
+            None => bail!("--algo {s:?} is not one of racer, naf, ppo"),
+        },
+    };
     if let Some(dir) = &a.resume {
         let name = peek_algorithm(&dir.join("checkpoint.bin"))?;
         let Some(algo) = AlgoName::parse(&name) else {
-            bail!("the checkpoint in {} names an unknown algorithm {name:?}", dir.display());
+            bail!(
+                "the checkpoint in {} names an unknown algorithm {name:?}",
+                dir.display()
+            );
         };
-        if let Some(asked) = a.algo.filter(|&x| x != algo) {
+        if let Some(asked) = asked.filter(|&x| x != algo) {
             bail!(
                 "--algo {} differs from the run's {name} (the checkpoint in {})",
                 asked.as_str(),
@@ -101,7 +111,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         return match algo {
             AlgoName::Racer => resume::<trainer::algos::racer::Racer>(dir, &a),
             AlgoName::Naf => resume::<trainer::algos::naf::Naf>(dir, &a),
-            AlgoName::Ppo => bail!("{name} is not available in this build"),
+            AlgoName::Ppo => resume::<trainer::algos::ppo::Ppo>(dir, &a),
         };
     }
     let (mut table, path) = match &a.config {
@@ -115,7 +125,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         None => (toml::Table::new(), PathBuf::from("(none)")),
     };
     let file_algo = take_algo(&mut table, &path)?;
-    if let (Some(asked), Some(file)) = (a.algo, file_algo) {
+    if let (Some(asked), Some(file)) = (asked, file_algo) {
         if asked != file {
             bail!(
                 "--algo {} differs from algo = {:?} in {}",
@@ -125,10 +135,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
             );
         }
     }
-    match a.algo.or(file_algo).unwrap_or(AlgoName::Racer) {
+    match asked.or(file_algo).unwrap_or(AlgoName::Racer) {
         AlgoName::Racer => fresh::<trainer::algos::racer::Racer>(table, &path, &a),
         AlgoName::Naf => fresh::<trainer::algos::naf::Naf>(table, &path, &a),
-        AlgoName::Ppo => bail!("this algorithm is not available in this build"),
+        AlgoName::Ppo => fresh::<trainer::algos::ppo::Ppo>(table, &path, &a),
     }
 }
 
@@ -188,7 +198,10 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
     let result = run.train(minutes, &mut |p: &Progress| {
         let msg = p.message();
         if quiet && p.episode % 50 == 0 {
-            eprintln!("{msg} | {}/{} steps, {:.0} s", p.env_steps, p.steps, p.wall_s);
+            eprintln!(
+                "{msg} | {}/{} steps, {:.0} s",
+                p.env_steps, p.steps, p.wall_s
+            );
         }
         bar.set_message(msg);
         bar.set_position(p.env_steps.min(p.steps));

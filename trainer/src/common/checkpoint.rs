@@ -144,12 +144,12 @@ pub fn algorithm_of(path: &str, bytes: &[u8]) -> Result<String, CheckpointError>
             expected: CHECKPOINT_VERSION,
         });
     }
-    let field = bytes.get(n + 2..n + 2 + ALGO_LEN).ok_or_else(|| {
-        CheckpointError::Corrupt {
+    let field = bytes
+        .get(n + 2..n + 2 + ALGO_LEN)
+        .ok_or_else(|| CheckpointError::Corrupt {
             path: path.into(),
             what: format!("truncated header ({} of {HEADER_LEN} bytes)", bytes.len()),
-        }
-    })?;
+        })?;
     let name: Vec<u8> = field.iter().copied().take_while(|&b| b != 0).collect();
     Ok(String::from_utf8_lossy(&name).into_owned())
 }
@@ -224,10 +224,14 @@ pub fn peek_algorithm(path: &Path) -> Result<String, CheckpointError> {
 /// [`CheckpointError::Codec`], [`CheckpointError::Io`].
 pub fn save<A: Algorithm>(state: &A, path: &Path) -> Result<(), CheckpointError> {
     let shown = || path.display().to_string();
-    let body =
-        postcard::to_stdvec(state).map_err(|source| CheckpointError::Codec { path: shown(), source })?;
-    crate::fsio::write_atomic(path, &frame(A::NAME, &body))
-        .map_err(|source| CheckpointError::Io { path: shown(), source })
+    let body = postcard::to_stdvec(state).map_err(|source| CheckpointError::Codec {
+        path: shown(),
+        source,
+    })?;
+    crate::fsio::write_atomic(path, &frame(A::NAME, &body)).map_err(|source| CheckpointError::Io {
+        path: shown(),
+        source,
+    })
 }
 
 /// Reads a state written by [`save`] for algorithm `A`.
@@ -238,5 +242,8 @@ pub fn load<A: Algorithm>(path: &Path) -> Result<A, CheckpointError> {
     let bytes = crate::fsio::read_regular(path, crate::fsio::MAX_CHECKPOINT_BYTES)?;
     let shown = path.display().to_string();
     let body = unframe(&shown, A::NAME, &bytes)?;
-    postcard::from_bytes(body).map_err(|source| CheckpointError::Codec { path: shown, source })
+    postcard::from_bytes(body).map_err(|source| CheckpointError::Codec {
+        path: shown,
+        source,
+    })
 }

@@ -310,7 +310,10 @@ mod tests {
         std::fs::write(&p, format!("{text}5,50,3,1.3,lan")).unwrap();
         drop(Log::<EvalRow>::open(&p, Some(3)).unwrap());
         let kept = read::<EvalRow>(&p).unwrap();
-        assert_eq!(kept.iter().map(|r| r.episode).collect::<Vec<_>>(), [1, 2, 3]);
+        assert_eq!(
+            kept.iter().map(|r| r.episode).collect::<Vec<_>>(),
+            [1, 2, 3]
+        );
         // Another header is refused.
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
         assert!(matches!(

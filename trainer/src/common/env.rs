@@ -60,7 +60,13 @@ impl Flight {
     }
 
     /// The summary of the finished flight, episode `episode` of the run.
-    pub fn summary(&self, episode: u64, env_steps: u64, grad_steps: u64, outcome: Outcome) -> EpisodeSummary {
+    pub fn summary(
+        &self,
+        episode: u64,
+        env_steps: u64,
+        grad_steps: u64,
+        outcome: Outcome,
+    ) -> EpisodeSummary {
         let s = self.ep.state();
         EpisodeSummary {
             episode,

@@ -38,7 +38,8 @@ impl Actor<'_> {
     pub fn arch(&self) -> Result<Arch, EvalError> {
         let n = self.net.sizes.len();
         let hidden: Vec<u32> = self.net.sizes[1..n - 1].iter().map(|&h| h as u32).collect();
-        Arch::new(self.net.sizes[0] as u32, &hidden, Activation::Softsign, 1).map_err(EvalError::Arch)
+        Arch::new(self.net.sizes[0] as u32, &hidden, Activation::Softsign, 1)
+            .map_err(EvalError::Arch)
     }
 
     /// The dense layers' weights and biases of the policy: every hidden
@@ -143,7 +144,15 @@ impl ActorNet {
     pub fn torque(&mut self, state: &glider_core::State<f32>) -> Result<f32, StateError> {
         policy_runtime::check_state(state)?;
         let obs = policy_runtime::observation(state);
-        if forward_dyn(&self.arch, &self.params, &obs, &mut self.scratch, &mut self.out).is_err() {
+        if forward_dyn(
+            &self.arch,
+            &self.params,
+            &obs,
+            &mut self.scratch,
+            &mut self.out,
+        )
+        .is_err()
+        {
             // The lengths are the architecture's (built in `new`).
             return Err(StateError::NonFiniteAction);
         }

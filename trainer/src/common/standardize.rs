@@ -32,7 +32,9 @@ impl Standardizer {
 
     /// Mean and 1/std of `observations` (f64 sums, f32 result; a feature
     /// with variance ≤ 1e-12 gets scale 1).
-    pub fn from_observations<'a>(observations: impl Iterator<Item = &'a [f32; N_FEATURES]>) -> Self {
+    pub fn from_observations<'a>(
+        observations: impl Iterator<Item = &'a [f32; N_FEATURES]>,
+    ) -> Self {
         let mut sum = [0.0f64; N_FEATURES];
         let mut sq = [0.0f64; N_FEATURES];
         let mut n = 0.0;

@@ -233,7 +233,6 @@ pub fn retrace(
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;
