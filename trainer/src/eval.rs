@@ -8,7 +8,9 @@
 
 use crate::racer::{Racer, OUT_M};
 use crate::simulate::row;
-use glider_core::{wrap_angle, Episode, Objective, Outcome, Params, Real, State, TaskConfig};
+use glider_core::{
+    wrap_angle, Closure, Episode, Objective, Outcome, Params, Real, State, TaskConfig,
+};
 use policy_runtime::{
     encode, Activation, AlignedBytes, Arch, DynController, Evaluation, Metadata, PolicySpec,
     PolicyView,
@@ -179,20 +181,26 @@ impl Flight {
 fn fly_r<R: Real>(
     ctl: &mut DynController<'_>,
     objective: Objective,
-    x0: f64,
-    theta0: f64,
+    start: &State<f64>,
+    xi: [f64; 6],
     precision: Precision,
 ) -> Result<Flight, EvalError> {
     let md = *ctl.view().metadata();
-    let params = Params::<R>::new(R::from_f64(md.beta), R::from_f64(md.rho))
+    // Ψ scaled by ξ (× 1 is exact: ξ = 1 is the paper's closure bit for bit).
+    let closure = Closure::<R>::paper().scaled(xi.map(R::from_f64));
+    let params = Params::<R>::with_closure(R::from_f64(md.beta), R::from_f64(md.rho), closure)
         .map_err(|e| EvalError::Param(e.to_string()))?;
     let mut task = TaskConfig::<R>::new(objective).with_substeps(md.substeps);
     // Fly at the control interval the policy was trained with.
     task.dt = R::from_f64(md.dt);
+    let (x0, theta0) = (start.x, start.theta);
     let start = State {
-        x: R::from_f64(x0),
-        theta: R::from_f64(theta0),
-        ..State::default()
+        x: R::from_f64(start.x),
+        y: R::from_f64(start.y),
+        theta: R::from_f64(start.theta),
+        u: R::from_f64(start.u),
+        v: R::from_f64(start.v),
+        w: R::from_f64(start.w),
     };
     let mut ep = Episode::new(params, task, start).map_err(|e| EvalError::Param(e.to_string()))?;
     let mut rows = Vec::new();
@@ -253,13 +261,35 @@ pub fn fly(bytes: &[u8], x0: f64, theta0: f64, precision: Precision) -> Result<F
     if !theta0.is_finite() {
         return Err(EvalError::Start(format!("theta0 = {theta0} is not finite")));
     }
-    let theta0 = reduce_theta0(theta0);
+    let start = State {
+        x: x0,
+        theta: reduce_theta0(theta0),
+        ..State::default()
+    };
+    fly_from(bytes, &start, [1.0; 6], precision)
+}
+
+/// Flies the policy in `bytes` deterministically, as [`fly`] does, from
+/// any `start` state, with the closure Ψ = {A, B, μ, ν, C_T, C_R} of the
+/// body multiplied by `xi` (all ones: the nominal model; then a start at
+/// rest gives [`fly`]'s flight bit for bit). The validation flights of
+/// training use it ([`crate::validation`]).
+///
+/// # Errors
+/// As [`fly`] (the start is not checked here beyond what the simulation
+/// refuses), and a `xi` that makes a parameter non-positive.
+pub fn fly_from(
+    bytes: &[u8],
+    start: &State<f64>,
+    xi: [f64; 6],
+    precision: Precision,
+) -> Result<Flight, EvalError> {
     let view = PolicyView::from_bytes(bytes).map_err(EvalError::Decode)?;
     let objective: Objective = view.metadata().objective.into();
     let mut ctl = DynController::new(view).map_err(EvalError::Shape)?;
     match precision {
-        Precision::F32 => fly_r::<f32>(&mut ctl, objective, x0, theta0, precision),
-        Precision::F64 => fly_r::<f64>(&mut ctl, objective, x0, theta0, precision),
+        Precision::F32 => fly_r::<f32>(&mut ctl, objective, start, xi, precision),
+        Precision::F64 => fly_r::<f64>(&mut ctl, objective, start, xi, precision),
     }
 }
 

@@ -17,6 +17,8 @@ pub mod oc;
 pub mod plot;
 pub mod pool;
 pub mod racer;
+pub mod randomize;
 pub mod robustness;
 pub mod simulate;
 pub mod study;
+pub mod validation;

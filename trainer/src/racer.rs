@@ -234,6 +234,20 @@ pub struct Config {
     pub sigma_anneal_halflife: f64,
     /// The lowest σ cap.
     pub sigma_final: f64,
+    /// Starts in the validation set on which every evaluation scores the
+    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]), drawn
+    /// from the training start distribution. Default 32 (an evaluation then
+    /// costs 33 flights, ≈ 0.9 of a training episode, hence `--eval-every`
+    /// 10 by default). 0: the origin flight alone, as before.
+    pub validation_starts: usize,
+    /// Seed of the validation set (default 2,000,003; must differ from
+    /// [`Config::seed`] and from [`crate::validation::TEST_SEED`], the seed
+    /// of the test set of `glider robustness --starts train`).
+    pub validation_seed: u64,
+    /// σ of the log-normal factor on each parameter of Ψ drawn for every
+    /// training episode (`--randomize-model`; [`crate::randomize`]); also
+    /// the validation flights' model. 0 (default): the nominal model.
+    pub randomize_model: f64,
 }
 
 impl Default for Config {
@@ -268,6 +282,9 @@ impl Default for Config {
             sigma_anneal_from: 0.6,
             sigma_anneal_halflife: 2e5,
             sigma_final: 0.1,
+            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
+            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            randomize_model: 0.0,
         }
     }
 }
@@ -287,8 +304,9 @@ pub const CHECKPOINT_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 /// ([`crate::checkpoint`]). Changes whenever the serialised state or the
 /// frame changes (2: `Config::retrace_lambda`; 3: the σ annealing fields and
 /// the optional `Config::gamma`; 4: the optional `Config::memory_size`;
-/// 5: the body's length and CRC-32 in the header).
-pub const CHECKPOINT_VERSION: u16 = 5;
+/// 5: the body's length and CRC-32 in the header; 6: the validation set and
+/// `Config::randomize_model`).
+pub const CHECKPOINT_VERSION: u16 = 6;
 
 /// Why training cannot go on.
 #[derive(Debug, thiserror::Error)]
@@ -436,6 +454,29 @@ impl Config {
             return bad(format!(
                 "retrace_lambda must lie in [0, 1], got {}",
                 self.retrace_lambda
+            ));
+        }
+        if !(self.randomize_model.is_finite() && (0.0..=10.0).contains(&self.randomize_model)) {
+            return bad(format!(
+                "randomize_model (--randomize-model) must be in [0, 10], got {}",
+                self.randomize_model
+            ));
+        }
+        if self.validation_starts > crate::validation::MAX_VALIDATION_STARTS {
+            return bad(format!(
+                "validation_starts must be at most {}, got {}",
+                crate::validation::MAX_VALIDATION_STARTS,
+                self.validation_starts
+            ));
+        }
+        if self.validation_seed == self.seed || self.validation_seed == crate::validation::TEST_SEED
+        {
+            return bad(format!(
+                "validation_seed ({}) must differ from the training seed ({}) and from the \
+                 test-set seed {} of `glider robustness --starts train`",
+                self.validation_seed,
+                self.seed,
+                crate::validation::TEST_SEED
             ));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
@@ -1058,7 +1099,9 @@ impl Racer {
     /// then not to be used further), [`RacerError::Episode`] on a refused
     /// start.
     pub fn run_episode(&mut self) -> Result<EpisodeSummary, RacerError> {
-        let params = self.cfg.body()?;
+        // The nominal body, or this episode's randomised one (no draw from
+        // the training generator either way).
+        let params = crate::randomize::episode_body(&self.cfg, self.episodes)?;
         let task = self.cfg.task();
         let u: [f64; 4] = std::array::from_fn(|_| self.rng.gen());
         let mut ep = Episode::new(params, task, training_start(u)).map_err(RacerError::Episode)?;

@@ -12,6 +12,11 @@ use std::time::Instant;
 use trainer::eval::{actor_spec, encode_spec, fly, Flight, Precision};
 use trainer::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES, MAX_CSV_BYTES};
 use trainer::racer::{Config, EpisodeSummary, ObjectiveName, Racer, RacerError};
+use trainer::robustness::report::{summarise, ConditionSummary};
+use trainer::validation::{
+    fly_set, score, validation_set, Score, ValidationStart, ValidationSummary, EVAL_COLUMNS,
+    TEST_SEED,
+};
 
 /// Default training budget in environment steps: about what the 2-core
 /// development machine trains in 30 minutes with the default config
@@ -51,19 +56,25 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model"])]
     pub resume: Option<PathBuf>,
-    /// Deterministic evaluation from the origin every this many episodes
-    /// (one flight costs ≈ 5 ms, an episode of training ≈ 190 ms: evaluating
-    /// every episode costs ≈ 3–5% and gives `--keep-best` every network to
-    /// choose from).
-    #[arg(long, default_value_t = 1)]
+    /// Deterministic evaluation every this many episodes: the flight from
+    /// the origin and the config's validation set (`validation_starts`,
+    /// default 32). One flight costs ≈ 5 ms, an episode of training
+    /// ≈ 190 ms: 33 flights every 10 episodes cost ≈ 9%.
+    #[arg(long, default_value_t = 10)]
     pub eval_every: u64,
-    /// Export the best periodic evaluation (lands within 0.1 and 1°, then
-    /// least T or E; else the landing nearest that tolerance, measured as
-    /// max(|x_T − 100|/0.1, |θ_T − 45°|/1°)) instead of the last network.
+    /// Export the best periodic evaluation instead of the last network:
+    /// most validation flights within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5°,
+    /// then the origin flight within 0.1 and 1°, then least mean T or E of
+    /// those validation flights (docs/training.md).
     #[arg(long)]
     pub keep_best: bool,
+    /// σ of the log-normal noise on each parameter of Ψ = {A, B, μ, ν,
+    /// C_T, C_R}, drawn for every training episode (as `glider robustness
+    /// --sigma`); 0 or absent: the nominal model [config default: 0].
+    #[arg(long, allow_negative_numbers = true, value_name = "SIGMA")]
+    pub randomize_model: Option<f64>,
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
@@ -86,32 +97,24 @@ struct RunInfo {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Best {
     episode: u64,
-    score: (u8, f64),
+    score: Score,
     flight: Flight,
 }
 
 const EPISODE_HEADER: &str = "episode,env_steps,x_T,theta_T,T,E,return,outcome";
-const EVAL_HEADER: &str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E";
+/// The origin flight's columns (a contract), then the validation set's
+/// ([`EVAL_COLUMNS`]).
+fn eval_header() -> String {
+    format!("episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,{EVAL_COLUMNS}")
+}
+
+/// Flights of the test set flown for the JSON report (the flights of
+/// `glider robustness --starts train --sigma 0 --flights 1000`).
+const TEST_FLIGHTS: u64 = 1000;
 
 fn read_config(path: &Path) -> Result<Config> {
     let text = read_text(path, MAX_CONFIG_BYTES)?;
     toml::from_str(&text).with_context(|| format!("config {}", path.display()))
-}
-
-/// Lower is better: (0, cost) for a landing within 0.1 and 1°, else
-/// (1, distance to that tolerance: max(|x_T − 100|/0.1, |θ_T − 45°|/1°)),
-/// so a landing at the target with a wrong perch angle does not beat one a
-/// little off with the right angle.
-fn score(f: &Flight, energy: bool) -> (u8, f64) {
-    if f.within(0.1, 1.0) {
-        (0, if energy { f.e } else { f.t })
-    } else if f.outcome == "landed" {
-        let dx = (f.x_t - 100.0).abs() / 0.1;
-        let dth = (f.theta_t_deg - 45.0).abs();
-        (1, dx.max(dth))
-    } else {
-        (2, f64::INFINITY)
-    }
 }
 
 /// Keeps the header and the data lines of episodes up to `keep` of a CSV
@@ -170,10 +173,44 @@ fn episode_row(s: &EpisodeSummary) -> String {
     )
 }
 
-fn evaluate(racer: &Racer, name: &str, precision: Precision) -> Result<Flight> {
+/// The origin flight and the validation flights of the current network.
+fn evaluate(
+    racer: &Racer,
+    name: &str,
+    precision: Precision,
+    set: &[ValidationStart],
+) -> Result<(Flight, ValidationSummary)> {
     let spec = actor_spec(racer, name, None)?;
     let bytes = encode_spec(&spec)?;
-    Ok(fly(bytes.as_bytes(), 0.0, 0.0, precision)?)
+    let origin = fly(bytes.as_bytes(), 0.0, 0.0, precision)?;
+    let val = ValidationSummary::of(&fly_set(bytes.as_bytes(), set, precision)?);
+    Ok((origin, val))
+}
+
+/// The test set's figures of the policy in `bytes`: the flights of
+/// `glider robustness --starts train --sigma 0 --flights 1000` (seed
+/// [`TEST_SEED`]), disjoint from the validation set.
+fn test_figures(bytes: &[u8]) -> Result<TestReport> {
+    use trainer::robustness::{run, Condition, StartSet, Study};
+    let study = Study {
+        conditions: vec![Condition::model_noise(0.0)],
+        flights: TEST_FLIGHTS,
+        starts: StartSet::Train,
+        seed: TEST_SEED,
+        precision: Precision::F64,
+    };
+    let r = run(bytes, &study, &|| {})?;
+    Ok(TestReport {
+        seed: TEST_SEED,
+        summary: summarise(0, &study.conditions[0], &r.flights),
+    })
+}
+
+/// The test-set part of the JSON report.
+#[derive(Serialize)]
+struct TestReport {
+    seed: u64,
+    summary: ConditionSummary,
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<()> {
@@ -194,6 +231,10 @@ struct Report<'a> {
     selected_episode: u64,
     eval_f64: &'a Flight,
     eval_f32: &'a Flight,
+    /// The exported network on the validation set (f64 body).
+    validation: ValidationSummary,
+    /// The exported network on the test set.
+    test: TestReport,
 }
 
 /// Runs `glider train`.
@@ -256,6 +297,9 @@ pub fn run(a: TrainArgs) -> Result<()> {
         if let Some(t) = a.threads {
             cfg.threads = t;
         }
+        if let Some(s) = a.randomize_model {
+            cfg.randomize_model = s;
+        }
         // Record the discount and memory size the run uses (the objective's
         // defaults unless set).
         cfg.gamma = Some(cfg.gamma());
@@ -310,7 +354,8 @@ pub fn run(a: TrainArgs) -> Result<()> {
         .unwrap_or_else(|| "policy".into());
     let keep = resumed.then_some(racer.episodes);
     let mut episodes_csv = open_csv(&run_dir.join("episodes.csv"), EPISODE_HEADER, keep)?;
-    let mut evals_csv = open_csv(&run_dir.join("evals.csv"), EVAL_HEADER, keep)?;
+    let mut evals_csv = open_csv(&run_dir.join("evals.csv"), &eval_header(), keep)?;
+    let vset = validation_set(&racer.cfg);
     let ckpt = run_dir.join("checkpoint.bin");
     let energy = racer.cfg.objective == ObjectiveName::Energy;
 
@@ -369,11 +414,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
             }
         }
         if racer.norm.is_some() && s.episode % info.eval_every == 0 {
-            let f = evaluate(&racer, &name, Precision::F64)?;
+            let (f, val) = evaluate(&racer, &name, Precision::F64, &vset)?;
             let wall = wall0 + start.elapsed().as_secs_f64();
             writeln!(
                 evals_csv,
-                "{},{},{},{:.1},{},{},{},{},{}",
+                "{},{},{},{:.1},{},{},{},{},{},{}",
                 s.episode,
                 s.env_steps,
                 s.grad_steps,
@@ -382,9 +427,10 @@ pub fn run(a: TrainArgs) -> Result<()> {
                 f.x_t,
                 f.theta_t_deg,
                 f.t,
-                f.e
+                f.e,
+                val.csv_fields()
             )?;
-            let sc = score(&f, energy);
+            let sc = score(&f, &val, energy);
             if info.best.as_ref().map_or(true, |b| sc < b.score) {
                 if info.keep_best {
                     racer.save(&run_dir.join("best.bin"))?;
@@ -401,8 +447,16 @@ pub fn run(a: TrainArgs) -> Result<()> {
             .iter()
             .fold((0.0, 0.0), |(a, b), (x, t)| (a + x, b + t));
         let rate = (racer.env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9);
+        let best = info.best.as_ref().map_or(String::new(), |b| {
+            format!(
+                " | best: ep {}, {}/{} val within 1 and 5°",
+                b.episode,
+                vset.len() as u32 - b.score.misses.min(vset.len() as u32),
+                vset.len()
+            )
+        });
         let msg = format!(
-            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | σ {:.3} β {:.3}",
+            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | σ {:.3} β {:.3}{best}",
             s.episode,
             rate,
             dx / n,
@@ -436,10 +490,11 @@ pub fn run(a: TrainArgs) -> Result<()> {
     } else {
         selected
     };
-    let f64_flight = evaluate(&exported, &name, Precision::F64)?;
-    let f32_flight = evaluate(&exported, &name, Precision::F32)?;
+    let (f64_flight, validation) = evaluate(&exported, &name, Precision::F64, &vset)?;
+    let (f32_flight, _) = evaluate(&exported, &name, Precision::F32, &[])?;
     let spec = actor_spec(&exported, &name, Some(f64_flight.evaluation()))?;
     let bytes = encode_spec(&spec)?;
+    let test = test_figures(bytes.as_bytes())?;
     if let Some(parent) = info.out.parent() {
         std::fs::create_dir_all(parent)?;
     }
@@ -455,11 +510,14 @@ pub fn run(a: TrainArgs) -> Result<()> {
         selected_episode: selected,
         eval_f64: &f64_flight,
         eval_f32: &f32_flight,
+        validation,
+        test,
     };
     write_json(&info.out.with_extension("json"), &report)?;
     writeln!(
         std::io::stdout(),
-        "{}: {} x_T = {:.4}, θ_T = {:.2}°, T = {:.2}, E = {:.3} (episode {}, {:.0} s)",
+        "{}: {} x_T = {:.4}, θ_T = {:.2}°, T = {:.2}, E = {:.3} (episode {}, {} env steps, {:.0} s); \
+         validation {}/{} within 1 and 5°; test set ({} flights) {:.1}% within 1, {:.1}% within 1 and 5°",
         info.out.display(),
         f64_flight.outcome,
         f64_flight.x_t,
@@ -467,48 +525,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         f64_flight.t,
         f64_flight.e,
         selected,
-        info.wall_s
+        exported.env_steps,
+        info.wall_s,
+        report.validation.within_1_5deg,
+        report.validation.flights,
+        TEST_FLIGHTS,
+        100.0 * report.test.summary.x_within_1,
+        100.0 * report.test.summary.both_1_and_5deg
     )?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use trainer::eval::Precision;
-
-    fn flight(outcome: &str, x_t: f64, theta_t_deg: f64, t: f64, e: f64) -> Flight {
-        Flight {
-            outcome: outcome.into(),
-            x_t,
-            theta_t_deg,
-            t,
-            e,
-            steps: 0,
-            precision: Precision::F64,
-            x0: 0.0,
-            theta0: 0.0,
-            rows: Vec::new(),
-        }
-    }
-
-    #[test]
-    fn keep_best_ranking() {
-        let at_figure = flight("landed", 100.05, 45.5, 130.0, 9.0);
-        let faster = flight("landed", 99.95, 44.5, 125.0, 12.0);
-        let wrong_angle = flight("landed", 100.001, 103.0, 110.0, 2.0);
-        let near = flight("landed", 100.3, 46.0, 140.0, 2.0);
-        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
-        // Within tolerance: least T (time) or E (energy).
-        assert!(score(&faster, false) < score(&at_figure, false));
-        assert!(score(&at_figure, true) < score(&faster, true));
-        // Any landing within tolerance beats every other flight.
-        assert!(score(&at_figure, false) < score(&wrong_angle, false));
-        // Outside it, distance to the tolerance in units of it: 3 (x off by
-        // 0.3) beats 58 (perch 58° off), whatever the cost.
-        let (tier, d) = score(&near, false);
-        assert!(tier == 1 && (d - 3.0).abs() < 1e-9, "{d}");
-        assert!(score(&near, false) < score(&wrong_angle, false));
-        assert!(score(&wrong_angle, true) < score(&oob, true));
-    }
 }

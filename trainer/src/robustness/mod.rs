@@ -265,6 +265,16 @@ impl StartSet {
     }
 }
 
+/// The starts of the first `n` flights of `glider robustness --starts train
+/// --seed SEED` in a condition without model noise (σ = 0, which draws no
+/// ξ): with the default seed [`crate::validation::TEST_SEED`], the test set
+/// that the validation set of training is disjoint from.
+pub fn train_starts(seed: u64, n: u64) -> Vec<State<f64>> {
+    (0..n)
+        .map(|i| StartSet::Train.start(&mut flight_rng(seed, 0, i)))
+        .collect()
+}
+
 /// The random stream of one flight: a function of the seed, the condition
 /// and the flight only (never of the thread that flies it).
 fn flight_rng(seed: u64, condition: u64, flight: u64) -> ChaCha8Rng {

@@ -1,0 +1,335 @@
+//! Selection that generalises: the fixed validation set of starts on which
+//! `glider train` scores every evaluated network (its `evals.csv` rows and
+//! `--keep-best`), and the score.
+//!
+//! The set holds [`Config::validation_starts`] starts drawn from the
+//! training start distribution ([`glider_core::training_start`]: x0 ~
+//! U(−10, 10), θ0 ~ U(−π, π), u, v ~ U(−0.1, 0.1)) with a generator seeded
+//! by [`Config::validation_seed`] on a stream of its own, so it is fixed for
+//! the whole run and shares no draw with the training generator (seeded by
+//! [`Config::seed`] on stream 0) nor with the test set of
+//! `glider robustness --starts train` (seed [`TEST_SEED`]). When the run
+//! randomises the model ([`Config::randomize_model`]), each validation
+//! flight also has its own fixed factors ξ on Ψ, drawn from the same
+//! log-normal as training's.
+//!
+//! Every validation flight is a deterministic flight of the exported policy
+//! through `policy-runtime`'s controller ([`crate::eval::fly_from`]), the
+//! flight `glider eval` makes.
+//!
+//! The score ([`Score`], lower is better, compared field by field):
+//! 1. the number of validation flights *not* landed within |x_T − 100| ≤ 1
+//!    and |θ_T − 45°| ≤ 5°;
+//! 2. whether the origin flight (the one the paper's figures are given for)
+//!    misses the landing tolerance 0.1 and 1° (0 within, 1 landed outside,
+//!    2 not landed);
+//! 3. the mean T (time task) or E (energy task) of the validation flights
+//!    within 1 and 5°;
+//! 4. the mean error max(|x_T − 100|, |θ_T − 45°|/5°) of all validation
+//!    flights (a flight that did not land counts [`MISS_ERROR`]).
+//!
+//! With `validation_starts = 0` the score is the origin flight's alone, as
+//! before the validation set: within 0.1 and 1° the least T or E, else the
+//! distance to that tolerance max(|x_T − 100|/0.1, |θ_T − 45°|/1°).
+
+use crate::eval::{fly_from, EvalError, Flight, Precision};
+use crate::racer::Config;
+use crate::robustness::lognormal_factor;
+use glider_core::{training_start, Outcome, State};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// Default number of validation starts.
+pub const DEFAULT_VALIDATION_STARTS: usize = 32;
+/// Default seed of the validation set.
+pub const DEFAULT_VALIDATION_SEED: u64 = 2_000_003;
+/// The default seed of `glider robustness` (its `--starts train` flights are
+/// the test set); a run refuses it as its validation seed.
+pub const TEST_SEED: u64 = 1_000_003;
+/// Most validation starts a config may ask for.
+pub const MAX_VALIDATION_STARTS: usize = 4096;
+/// The stream of the validation generator ("VALIDATE" in ASCII): never the
+/// training generator's stream 0.
+const VALIDATION_STREAM: u64 = 0x5641_4C49_4441_5445;
+/// The error a validation flight that did not land counts in [`Score::err`].
+pub const MISS_ERROR: f64 = 1000.0;
+
+/// One validation flight's start and model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ValidationStart {
+    /// The start state.
+    pub state: State<f64>,
+    /// The factors on A, B, μ, ν, C_T, C_R (all 1 unless the run randomises
+    /// the model).
+    pub xi: [f64; 6],
+}
+
+/// The validation set of a run: a function of
+/// [`Config::validation_seed`], [`Config::validation_starts`] and
+/// [`Config::randomize_model`] only.
+pub fn validation_set(cfg: &Config) -> Vec<ValidationStart> {
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.validation_seed);
+    rng.set_stream(VALIDATION_STREAM);
+    (0..cfg.validation_starts)
+        .map(|_| {
+            let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
+            let state = training_start(u);
+            let xi = std::array::from_fn(|_| lognormal_factor(&mut rng, cfg.randomize_model));
+            ValidationStart { state, xi }
+        })
+        .collect()
+}
+
+/// What a network did on the validation set (the `val_*` columns of
+/// `evals.csv`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ValidationSummary {
+    /// Flights flown.
+    pub flights: u32,
+    /// Landed (touched the ground).
+    pub landed: u32,
+    /// Landed within |x_T − 100| ≤ 1.
+    pub within_1: u32,
+    /// Landed within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5°.
+    pub within_1_5deg: u32,
+    /// Landed within |x_T − 100| ≤ 0.1 and |θ_T − 45°| ≤ 1°.
+    pub within_0_1_1deg: u32,
+    /// Mean T of the flights within 1 and 5° (NaN if none; `null` in JSON).
+    pub mean_t: f64,
+    /// Mean E of the flights within 1 and 5° (NaN if none).
+    pub mean_e: f64,
+    /// Mean of max(|x_T − 100|, |θ_T − 45°|/5°) over all flights
+    /// ([`MISS_ERROR`] for one that did not land).
+    pub mean_err: f64,
+}
+
+impl ValidationSummary {
+    /// The summary of `flights` (`None`: refused by the controller, counted
+    /// as not landed).
+    pub fn of(flights: &[Option<Flight>]) -> Self {
+        let landed = |f: &&Flight| f.outcome == Outcome::Landed.name();
+        let ok: Vec<&Flight> = flights
+            .iter()
+            .flatten()
+            .filter(|f| f.within(1.0, 5.0))
+            .collect();
+        let mean = |v: &dyn Fn(&Flight) -> f64| {
+            if ok.is_empty() {
+                f64::NAN
+            } else {
+                ok.iter().map(|f| v(f)).sum::<f64>() / ok.len() as f64
+            }
+        };
+        let err = flights
+            .iter()
+            .map(|f| match f {
+                Some(f) if landed(&f) => {
+                    let dx = (f.x_t - 100.0).abs();
+                    let dth = (f.theta_t_deg - 45.0).abs() / 5.0;
+                    dx.max(dth).min(MISS_ERROR)
+                }
+                _ => MISS_ERROR,
+            })
+            .sum::<f64>();
+        Self {
+            flights: flights.len() as u32,
+            landed: flights.iter().flatten().filter(landed).count() as u32,
+            within_1: flights
+                .iter()
+                .flatten()
+                .filter(|f| f.within(1.0, 360.0))
+                .count() as u32,
+            within_1_5deg: ok.len() as u32,
+            within_0_1_1deg: flights
+                .iter()
+                .flatten()
+                .filter(|f| f.within(0.1, 1.0))
+                .count() as u32,
+            mean_t: mean(&|f| f.t),
+            mean_e: mean(&|f| f.e),
+            mean_err: if flights.is_empty() {
+                0.0
+            } else {
+                err / flights.len() as f64
+            },
+        }
+    }
+
+    /// The `val_*` fields of an `evals.csv` row, in [`EVAL_COLUMNS`] order.
+    pub fn csv_fields(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{}",
+            self.flights,
+            self.landed,
+            self.within_1,
+            self.within_1_5deg,
+            self.within_0_1_1deg,
+            self.mean_t,
+            self.mean_e,
+            self.mean_err
+        )
+    }
+}
+
+/// The columns `evals.csv` has after the origin flight's
+/// (`episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E`).
+pub const EVAL_COLUMNS: &str =
+    "val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,val_mean_E,val_mean_err";
+
+/// A network's score: lower is better, compared field by field (the
+/// module documentation gives the order). Finite in every field, so that it
+/// survives the run's JSON.
+#[derive(Clone, Copy, Debug, PartialEq, PartialOrd, Serialize, Deserialize)]
+pub struct Score {
+    /// Validation flights not within 1 and 5°.
+    pub misses: u32,
+    /// The origin flight: 0 within 0.1 and 1°, 1 landed outside, 2 not landed.
+    pub origin: u8,
+    /// Mean T or E of the validation flights within 1 and 5° (f64::MAX if
+    /// none); with no validation set, the origin flight's T or E if within
+    /// 0.1 and 1°.
+    pub cost: f64,
+    /// Mean validation error ([`ValidationSummary::mean_err`]); with no
+    /// validation set, the origin flight's distance to the tolerance.
+    pub err: f64,
+}
+
+/// The score of a network whose origin flight is `origin` and whose
+/// validation flights gave `val` (`energy`: the cost is E, else T).
+pub fn score(origin: &Flight, val: &ValidationSummary, energy: bool) -> Score {
+    let origin_tier = if origin.within(0.1, 1.0) {
+        0
+    } else if origin.outcome == Outcome::Landed.name() {
+        1
+    } else {
+        2
+    };
+    if val.flights == 0 {
+        let cost = if energy { origin.e } else { origin.t };
+        let dist = ((origin.x_t - 100.0).abs() / 0.1).max((origin.theta_t_deg - 45.0).abs());
+        return match origin_tier {
+            0 => Score {
+                misses: 0,
+                origin: 0,
+                cost,
+                err: 0.0,
+            },
+            1 => Score {
+                misses: 0,
+                origin: 1,
+                cost: f64::MAX,
+                err: dist,
+            },
+            _ => Score {
+                misses: 0,
+                origin: 2,
+                cost: f64::MAX,
+                err: f64::MAX,
+            },
+        };
+    }
+    let cost = if energy { val.mean_e } else { val.mean_t };
+    Score {
+        misses: val.flights - val.within_1_5deg,
+        origin: origin_tier,
+        cost: if cost.is_finite() { cost } else { f64::MAX },
+        err: val.mean_err,
+    }
+}
+
+/// Flies the policy in `bytes` from every start of `set` (in order, on this
+/// thread: the result does not depend on any thread count). A flight whose
+/// state the controller refuses is `None` (it counts as not landed).
+///
+/// # Errors
+/// A policy that cannot be flown at all.
+pub fn fly_set(
+    bytes: &[u8],
+    set: &[ValidationStart],
+    precision: Precision,
+) -> Result<Vec<Option<Flight>>, EvalError> {
+    set.iter()
+        .map(|v| match fly_from(bytes, &v.state, v.xi, precision) {
+            Ok(f) => Ok(Some(f)),
+            Err(EvalError::State { .. }) => Ok(None),
+            Err(e) => Err(e),
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn flight(outcome: &str, x_t: f64, theta_t_deg: f64, t: f64, e: f64) -> Flight {
+        Flight {
+            outcome: outcome.into(),
+            x_t,
+            theta_t_deg,
+            t,
+            e,
+            steps: 0,
+            precision: Precision::F64,
+            x0: 0.0,
+            theta0: 0.0,
+            rows: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn origin_only_ranking_is_the_old_one() {
+        let none = ValidationSummary::of(&[]);
+        let s = |f: &Flight, e| score(f, &none, e);
+        let at_figure = flight("landed", 100.05, 45.5, 130.0, 9.0);
+        let faster = flight("landed", 99.95, 44.5, 125.0, 12.0);
+        let wrong_angle = flight("landed", 100.001, 103.0, 110.0, 2.0);
+        let near = flight("landed", 100.3, 46.0, 140.0, 2.0);
+        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
+        assert!(s(&faster, false) < s(&at_figure, false));
+        assert!(s(&at_figure, true) < s(&faster, true));
+        assert!(s(&at_figure, false) < s(&wrong_angle, false));
+        let n = s(&near, false);
+        assert!(n.origin == 1 && (n.err - 3.0).abs() < 1e-9, "{n:?}");
+        assert!(s(&near, false) < s(&wrong_angle, false));
+        assert!(s(&wrong_angle, true) < s(&oob, true));
+    }
+
+    #[test]
+    fn validation_count_comes_first_then_the_origin_then_the_cost() {
+        let good = flight("landed", 100.05, 45.5, 120.0, 3.0);
+        let slow = flight("landed", 100.05, 45.5, 130.0, 1.0);
+        let off = flight("landed", 100.5, 80.0, 100.0, 1.0);
+        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
+        let all = |f: &Flight| ValidationSummary::of(&vec![Some(f.clone()); 4]);
+        let mixed = ValidationSummary::of(&[
+            Some(good.clone()),
+            Some(good.clone()),
+            Some(off.clone()),
+            None,
+        ]);
+        assert_eq!(
+            (mixed.landed, mixed.within_1, mixed.within_1_5deg),
+            (3, 3, 2)
+        );
+        assert!((mixed.mean_t - 120.0).abs() < 1e-12);
+        // (0.1 + 0.1 + 7 + 1000) / 4: θ 0.5° off is 0.1, 35° off is 7.
+        assert!(
+            (mixed.mean_err - 1007.2 / 4.0).abs() < 1e-9,
+            "{}",
+            mixed.mean_err
+        );
+        // Every validation flight within 1 and 5° beats a better origin.
+        assert!(score(&off, &all(&good), false) < score(&good, &mixed, false));
+        // Same count: the origin flight within 0.1 and 1° first …
+        assert!(score(&good, &all(&slow), false) < score(&off, &all(&good), false));
+        // … then T (time) or E (energy) of the validation flights.
+        assert!(score(&good, &all(&good), false) < score(&good, &all(&slow), false));
+        assert!(score(&good, &all(&slow), true) < score(&good, &all(&good), true));
+        // No validation flight within: cost is the largest finite number.
+        let s = score(&good, &all(&oob), false);
+        assert_eq!((s.misses, s.cost, s.err), (4, f64::MAX, MISS_ERROR));
+        let back: Score = serde_json::from_str(&serde_json::to_string(&s).unwrap()).unwrap();
+        assert_eq!(back, s);
+    }
+}

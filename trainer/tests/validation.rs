@@ -1,0 +1,297 @@
+//! Issue 12, parts 2 and 3: the validation set of training (fixed,
+//! deterministic, from the training start distribution, disjoint from the
+//! test set of `glider robustness --starts train`) and `glider train
+//! --randomize-model SIGMA` (σ = 0 is the nominal run bit for bit; the
+//! models drawn are a function of the seed and the episode only; bad σ
+//! refused).
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use trainer::racer::{Config, Racer};
+use trainer::randomize::episode_factors;
+use trainer::robustness::{train_starts, Condition, StartSet, Study};
+use trainer::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};
+
+fn glider(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_glider"))
+        .args(args)
+        .output()
+        .expect("run glider")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("glider-val-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\nthreads = 1\n";
+
+#[test]
+fn the_validation_set_is_fixed_drawn_from_training_starts_and_apart_from_the_test_set() {
+    let cfg = Config::default();
+    assert_eq!(cfg.validation_starts, 32);
+    let set = validation_set(&cfg);
+    assert_eq!(set.len(), 32);
+    // Fixed: a function of the validation seed only, not of the training seed.
+    assert_eq!(set, validation_set(&cfg));
+    let other_seed = Config {
+        seed: 77,
+        ..Config::default()
+    };
+    assert_eq!(set, validation_set(&other_seed));
+    let other_val = Config {
+        validation_seed: DEFAULT_VALIDATION_SEED + 1,
+        ..Config::default()
+    };
+    assert_ne!(set, validation_set(&other_val));
+    // From the training distribution: x0 in [−10, 10), y0 = 0, θ0 in
+    // [−π, π), u, v in [−0.1, 0.1), w = 0; the nominal model; and spread
+    // (both signs of x0 and θ0 occur).
+    for v in &set {
+        let st = v.state;
+        assert!((-10.0..10.0).contains(&st.x), "{st:?}");
+        assert!(st.y == 0.0 && st.w == 0.0);
+        assert!(st.theta.abs() <= std::f64::consts::PI);
+        assert!(st.u.abs() <= 0.1 && st.v.abs() <= 0.1);
+        assert_eq!(v.xi, [1.0; 6]);
+    }
+    assert!(set.iter().any(|v| v.state.x < -5.0) && set.iter().any(|v| v.state.x > 5.0));
+    assert!(set.iter().any(|v| v.state.theta < -2.0) && set.iter().any(|v| v.state.theta > 2.0));
+    // The test set is what `glider robustness --starts train` flies.
+    let policy =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r200.policy");
+    let bytes = trainer::eval::read_policy(&policy).unwrap();
+    let study = Study {
+        conditions: vec![Condition::model_noise(0.0)],
+        flights: 5,
+        starts: StartSet::Train,
+        seed: TEST_SEED,
+        precision: trainer::eval::Precision::F64,
+    };
+    let r = trainer::robustness::run(bytes.as_bytes(), &study, &|| {}).unwrap();
+    let test = train_starts(TEST_SEED, 10_000);
+    for (rec, st) in r.flights.iter().zip(&test) {
+        assert_eq!(
+            [rec.x0, rec.y0, rec.theta0, rec.u0, rec.v0, rec.w0],
+            [st.x, st.y, st.theta, st.u, st.v, st.w]
+        );
+    }
+    // Disjoint: no validation start is any of the 10^4 test starts, nor
+    // shares its x0 or θ0 with one.
+    for v in &set {
+        assert!(
+            test.iter()
+                .all(|t| t.x != v.state.x && t.theta != v.state.theta),
+            "validation start {:?} is in the test set",
+            v.state
+        );
+    }
+    // A run refuses the test set's seed, or its own training seed, as the
+    // validation seed.
+    for bad in [
+        Config {
+            validation_seed: TEST_SEED,
+            ..Config::default()
+        },
+        Config {
+            seed: 9,
+            validation_seed: 9,
+            ..Config::default()
+        },
+    ] {
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("validation_seed"), "{e}");
+    }
+}
+
+#[test]
+fn randomised_models_depend_on_seed_and_episode_only() {
+    let cfg = Config {
+        randomize_model: 0.2,
+        ..Config::default()
+    };
+    let a = episode_factors(&cfg, 17);
+    assert_eq!(a, episode_factors(&cfg, 17));
+    assert_ne!(a, episode_factors(&cfg, 18));
+    assert!(a.iter().all(|&x| x > 0.0 && x != 1.0), "{a:?}");
+    // Not a function of the thread count.
+    let two = Config {
+        threads: 1,
+        ..cfg.clone()
+    };
+    assert_eq!(a, episode_factors(&two, 17));
+    // Mean 1 and standard deviation σ over 2000 episodes × 6 factors (the
+    // distribution itself is tested in tests/robustness.rs): within 5
+    // standard errors.
+    let xs: Vec<f64> = (0..2000).flat_map(|k| episode_factors(&cfg, k)).collect();
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let sd = (xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n).sqrt();
+    assert!((mean - 1.0).abs() < 5.0 * 0.2 / n.sqrt(), "{mean}");
+    assert!((sd - 0.2).abs() < 0.01, "{sd}");
+    // σ = 0: exactly the nominal body, nothing drawn.
+    let nominal = Config::default();
+    assert_eq!(episode_factors(&nominal, 17), [1.0; 6]);
+    assert_eq!(
+        trainer::randomize::episode_body(&nominal, 17).unwrap(),
+        nominal.body().unwrap()
+    );
+    // The first episode of a randomised run flies another body than the
+    // nominal run's, from the same start.
+    let mut r0 = Racer::new(Config {
+        substeps: 10,
+        ..Config::default()
+    })
+    .unwrap();
+    let mut r1 = Racer::new(Config {
+        substeps: 10,
+        randomize_model: 0.2,
+        ..Config::default()
+    })
+    .unwrap();
+    let (e0, e1) = (r0.run_episode().unwrap(), r1.run_episode().unwrap());
+    assert_ne!(e0.x_t, e1.x_t);
+}
+
+/// The policy file of `glider train --config TINY --seed 5 --steps 8000`
+/// as the trainer wrote it before `--randomize-model` and the validation
+/// set existed (FNV-1a 64 of the file's 720 bytes, 8,173 steps, no
+/// `--keep-best`). (Not the file's CRC-32: the file ends with the CRC-32 of
+/// what precedes it, so that of the whole file is the same for every file.)
+const NOMINAL_POLICY_FNV: u64 = 0x880a_fd37_3b4d_4f12;
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+#[test]
+fn randomize_model_zero_is_the_nominal_run_bit_for_bit() {
+    let d = tmp("zero");
+    let cfg = d.join("t.toml");
+    std::fs::write(&cfg, TINY).unwrap();
+    let cfg = s(&cfg);
+    for (name, extra) in [("absent", None), ("zero", Some("0"))] {
+        let run = d.join(name);
+        let out = s(&run.join("p.policy"));
+        let mut args = vec![
+            "train", "--config", &cfg, "--seed", "5", "--steps", "8000", "--out", &out,
+        ];
+        let rd = s(&run);
+        args.extend(["--run-dir", &rd]);
+        if let Some(x) = extra {
+            args.extend(["--randomize-model", x]);
+        }
+        let o = glider(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let bytes = std::fs::read(&out).unwrap();
+        assert_eq!(
+            fnv1a(&bytes),
+            NOMINAL_POLICY_FNV,
+            "{name}: not the nominal run's policy"
+        );
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_randomised_run_resumed_equals_the_uninterrupted_one() {
+    let d = tmp("resume");
+    let cfg = d.join("t.toml");
+    std::fs::write(&cfg, format!("{TINY}checkpoint_every = 3\n")).unwrap();
+    let train = |run: &Path, steps: &str| {
+        let o = glider(&[
+            "train",
+            "--config",
+            &s(&cfg),
+            "--seed",
+            "5",
+            "--randomize-model",
+            "0.3",
+            "--keep-best",
+            "--steps",
+            steps,
+            "--run-dir",
+            &s(run),
+            "--out",
+            &s(&run.join("p.policy")),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let whole = d.join("whole");
+    train(&whole, "9000");
+    let split = d.join("split");
+    train(&split, "4000");
+    let o = glider(&[
+        "train",
+        "--resume",
+        &s(&split),
+        "--steps",
+        "9000",
+        "--out",
+        &s(&split.join("p.policy")),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |p: &Path| std::fs::read(p).unwrap();
+    assert_eq!(read(&whole.join("p.policy")), read(&split.join("p.policy")));
+    assert_eq!(
+        read(&whole.join("episodes.csv")),
+        read(&split.join("episodes.csv"))
+    );
+    // The randomised run is not the nominal one.
+    assert_ne!(fnv1a(&read(&whole.join("p.policy"))), NOMINAL_POLICY_FNV);
+    // evals.csv: the origin columns kept, the validation columns after them.
+    let evals = std::fs::read_to_string(whole.join("evals.csv")).unwrap();
+    let header = evals.lines().next().unwrap();
+    assert!(
+        header.starts_with(
+            "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,val_flights,"
+        ),
+        "{header}"
+    );
+    let row = evals.lines().nth(1).unwrap();
+    assert_eq!(row.split(',').count(), header.split(',').count());
+    assert_eq!(row.split(',').nth(9), Some("32"));
+    // The JSON report has the validation and test-set figures.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("p.json")).unwrap()).unwrap();
+    assert_eq!(json["validation"]["flights"], 32);
+    assert_eq!(json["test"]["seed"], TEST_SEED);
+    assert_eq!(json["test"]["summary"]["flights"], 1000);
+    assert_eq!(json["config"]["randomize_model"], 0.3);
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn bad_sigma_gives_one_error_line_exit_2_and_nothing_on_disk() {
+    let d = tmp("bad");
+    for sigma in ["-0.1", "NaN", "inf", "11", "x"] {
+        let run = d.join(format!("run-{sigma}"));
+        let out = d.join(format!("p-{sigma}.policy"));
+        let o = glider(&[
+            "train",
+            "--randomize-model",
+            sigma,
+            "--run-dir",
+            &s(&run),
+            "--out",
+            &s(&out),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{sigma}: {err}");
+        assert_eq!(
+            err.lines().filter(|l| l.starts_with("error:")).count(),
+            1,
+            "{sigma}: {err}"
+        );
+        assert!(err.contains("randomize-model"), "{sigma}: {err}");
+        assert!(!run.exists() && !out.exists(), "{sigma}: left output");
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
