@@ -20,3 +20,4 @@ pub mod racer;
 pub mod robustness;
 pub mod simulate;
 pub mod study;
+pub mod sweep;

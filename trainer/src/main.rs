@@ -29,6 +29,8 @@ enum Command {
     Oc(cli::oc::OcArgs),
     /// Write a policy file as a C array or a Rust static for firmware.
     Export(cli::export::ExportArgs),
+    /// The (rho*, beta) study (paper Fig. 3): plan, run locally or as a Slurm job array, collect.
+    Sweep(cli::sweep::SweepArgs),
 }
 
 fn main() {
@@ -42,6 +44,7 @@ fn main() {
         Command::Robustness(a) => cli::robustness::run_cli(a),
         Command::Oc(a) => cli::oc::run(a),
         Command::Export(a) => cli::export::run(a),
+        Command::Sweep(a) => cli::sweep::run_cli(a),
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what

@@ -6,4 +6,5 @@ pub mod plot;
 pub mod robustness;
 pub mod simulate;
 pub mod study;
+pub mod sweep;
 pub mod train;

@@ -1,0 +1,350 @@
+//! `glider sweep plan|cell|run|slurm|collect`: the paper's (ρ*, β) study
+//! (section 4, Fig. 3) on this machine or as a Slurm job array.
+use anyhow::{bail, Context, Result};
+use clap::{Args, Subcommand};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
+use trainer::racer::Config;
+use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
+use trainer::sweep::plan::{parse_list, parse_num, Budget, Grid, Objective, Plan, CONFIG_FILE};
+use trainer::sweep::run::{run_all, RunOptions};
+use trainer::sweep::slurm::{write_scripts, SlurmOptions};
+use trainer::sweep::{cell, pattern};
+
+/// The (ρ*, β) study: plan, run locally or on Slurm, collect.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    command: SweepCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum SweepCommand {
+    /// Write DIR/plan.toml: one numbered `glider train` cell per (objective, β, ρ*, seed).
+    Plan(PlanArgs),
+    /// Run one cell (resume it from its checkpoint; a finished cell is a no-op).
+    Cell(CellArgs),
+    /// Run every unfinished cell on this machine, J at a time.
+    Run(RunArgs),
+    /// Write DIR/sweep.sbatch (a job array) and DIR/collect.sbatch, print the sbatch commands.
+    Slurm(SlurmArgs),
+    /// Fly every finished cell, classify the flight patterns, write DIR/summary.{md,json} and DIR/phase.svg.
+    Collect(CollectArgs),
+    /// Classify the flight pattern of policy files (deterministic flight from the origin).
+    Pattern(PatternArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlanArgs {
+    /// The sweep directory (created).
+    #[arg(long)]
+    dir: PathBuf,
+    /// Density ratios ρ*, comma-separated.
+    #[arg(long, default_value = "25,50,100,200,400,800")]
+    rho: String,
+    /// Aspect ratios β, comma-separated.
+    #[arg(long, default_value = "0.025,0.05,0.1,0.2,0.4")]
+    beta: String,
+    /// Objectives, comma-separated (time, energy).
+    #[arg(long, default_value = "time,energy")]
+    objectives: String,
+    /// Training seeds, comma-separated.
+    #[arg(long, default_value = "1")]
+    seeds: String,
+    /// Environment steps per cell [default: glider train's, 3,600,000].
+    #[arg(long, conflicts_with = "minutes")]
+    steps: Option<u64>,
+    /// Wall-clock minutes per cell (counted across resumes).
+    #[arg(long)]
+    minutes: Option<f64>,
+    /// A training config TOML for every cell (copied to DIR/config.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Pin the threads of every cell (else chosen when a cell starts).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+struct CellArgs {
+    /// The sweep directory.
+    #[arg(long)]
+    dir: PathBuf,
+    /// The cell [default: $SLURM_ARRAY_TASK_ID].
+    #[arg(long)]
+    index: Option<usize>,
+    /// Threads of a cell that starts [default: the plan's, else
+    /// $SLURM_CPUS_PER_TASK, else the cores]; a resumed cell keeps its own.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// The sweep directory.
+    #[arg(long)]
+    dir: PathBuf,
+    /// Cells at a time (threads per cell: cores / J).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Cores to share [default: all of this machine's].
+    #[arg(long)]
+    cores: Option<usize>,
+    /// Also retry cells whose training failed in an earlier run.
+    #[arg(long)]
+    retry_failed: bool,
+}
+
+#[derive(Debug, Args)]
+struct SlurmArgs {
+    /// The sweep directory.
+    #[arg(long)]
+    dir: PathBuf,
+    /// Partition of the jobs.
+    #[arg(long)]
+    partition: Option<String>,
+    /// Time limit of each array task.
+    #[arg(long, default_value = "01:00:00")]
+    time: String,
+    /// CPUs of each task (the threads of its cell).
+    #[arg(long, default_value_t = 2)]
+    cpus_per_task: usize,
+    /// At most this many tasks at once [default: all cells].
+    #[arg(long)]
+    max_parallel: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+struct CollectArgs {
+    /// The sweep directory.
+    #[arg(long)]
+    dir: PathBuf,
+    /// Held-out flights per cell from the training start distribution
+    /// (`glider robustness --starts train`'s default seed); 0: none.
+    #[arg(long, default_value_t = HELD_OUT_FLIGHTS)]
+    held_out_flights: u64,
+}
+
+#[derive(Debug, Args)]
+struct PatternArgs {
+    /// Policy files.
+    #[arg(required = true)]
+    policies: Vec<PathBuf>,
+    /// Print the features as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn exe() -> Result<PathBuf> {
+    std::env::current_exe().context("cannot find the glider executable")
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+fn plan(a: PlanArgs) -> Result<()> {
+    let grid = Grid {
+        objectives: parse_list("objectives", &a.objectives, Objective::parse)?,
+        beta: parse_list("beta", &a.beta, |v| parse_num("beta", v))?,
+        rho: parse_list("rho", &a.rho, |v| parse_num("rho", v))?,
+        seeds: parse_list("seeds", &a.seeds, |v| parse_num("seeds", v))?,
+    };
+    grid.check()?;
+    if a.steps == Some(0) {
+        bail!("--steps must be at least 1");
+    }
+    if a.minutes.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
+        bail!("--minutes must be finite and positive");
+    }
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    // The config is checked as `glider train` would, before anything is written.
+    let config_text = match &a.config {
+        Some(p) => Some(read_text(p, MAX_CONFIG_BYTES)?),
+        None => None,
+    };
+    let cfg: Config = match &config_text {
+        Some(t) => toml::from_str(t)
+            .with_context(|| format!("config {}", a.config.as_deref().unwrap_or(Path::new("")).display()))?,
+        None => Config::default(),
+    };
+    cfg.validate()?;
+    if let Some(s) = a.steps {
+        if s <= cfg.warmup_steps as u64 {
+            bail!(
+                "--steps {s} is not more than warmup_steps ({}): training would not start",
+                cfg.warmup_steps
+            );
+        }
+    }
+    let budget = Budget {
+        steps: a.steps,
+        minutes: a.minutes,
+        config: config_text.as_ref().map(|_| CONFIG_FILE.to_string()),
+        threads: a.threads,
+    };
+    let plan = Plan::new(grid, budget)?;
+    let wrote = plan.write(&a.dir, config_text.as_deref())?;
+    writeln!(
+        std::io::stdout(),
+        "{}/plan.toml: {} cells{}",
+        a.dir.display(),
+        plan.cells.len(),
+        if wrote { "" } else { " (unchanged)" }
+    )?;
+    Ok(())
+}
+
+fn run_one(a: CellArgs) -> Result<()> {
+    let index = match a.index {
+        Some(i) => i,
+        None => {
+            let v = std::env::var("SLURM_ARRAY_TASK_ID").map_err(|_| {
+                anyhow::anyhow!("no --index and SLURM_ARRAY_TASK_ID is not set")
+            })?;
+            v.trim()
+                .parse()
+                .map_err(|_| anyhow::anyhow!("SLURM_ARRAY_TASK_ID {v:?} is not a cell index"))?
+        }
+    };
+    if a.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    let plan = Plan::load(&a.dir)?;
+    plan.cell(index)?;
+    let threads = a
+        .threads
+        .or(plan.budget.threads)
+        .or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok()?.trim().parse().ok())
+        .unwrap_or_else(cores);
+    let ran = cell::run_cell(&a.dir, &plan, index, threads, &exe()?)?;
+    let c = &plan.cells[index];
+    writeln!(
+        std::io::stdout(),
+        "cell {index} {}: {}",
+        c.name,
+        match ran {
+            cell::Ran::AlreadyFinished => "already finished",
+            cell::Ran::Trained => "trained",
+            cell::Ran::Resumed => "resumed and finished",
+        }
+    )?;
+    Ok(())
+}
+
+fn run(a: RunArgs) -> Result<()> {
+    if a.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    if a.cores == Some(0) {
+        bail!("--cores must be at least 1");
+    }
+    let plan = Plan::load(&a.dir)?;
+    let o = RunOptions {
+        jobs: a.jobs,
+        cores: a.cores.unwrap_or_else(cores),
+        retry_failed: a.retry_failed,
+    };
+    let r = run_all(&a.dir, &plan, &exe()?, o)?;
+    let mut out = std::io::stdout();
+    writeln!(
+        out,
+        "{}: {} of {} cells finished ({} this run)",
+        a.dir.display(),
+        r.already + r.trained,
+        plan.cells.len(),
+        r.trained
+    )?;
+    for f in &r.skipped_failed {
+        writeln!(out, "skipped (failed before; --retry-failed to retry): {f}")?;
+    }
+    if !r.failed.is_empty() {
+        bail!("{} cells failed: {}", r.failed.len(), r.failed.join("; "));
+    }
+    Ok(())
+}
+
+fn slurm(a: SlurmArgs) -> Result<()> {
+    let plan = Plan::load(&a.dir)?;
+    let o = SlurmOptions {
+        partition: a.partition,
+        time: a.time,
+        cpus_per_task: a.cpus_per_task,
+        max_parallel: a.max_parallel.unwrap_or(plan.cells.len()),
+    };
+    let s = write_scripts(&a.dir, &plan, &exe()?, &o)?;
+    let mut out = std::io::stdout();
+    writeln!(out, "wrote {} and {}; submit with:", s.sweep.display(), s.collect.display())?;
+    for c in &s.commands {
+        writeln!(out, "{c}")?;
+    }
+    Ok(())
+}
+
+fn collect(a: CollectArgs) -> Result<()> {
+    let plan = Plan::load(&a.dir)?;
+    let s = write_summary(
+        &a.dir,
+        &plan,
+        CollectOptions {
+            held_out_flights: a.held_out_flights,
+        },
+    )?;
+    writeln!(
+        std::io::stdout(),
+        "{}: {} of {} cells finished, {} within tolerance; {} not finished, {} failed; wrote summary.md, summary.json, phase.svg",
+        a.dir.display(),
+        s.finished,
+        s.planned,
+        s.within_tolerance,
+        s.missing.len(),
+        s.failed.len()
+    )?;
+    Ok(())
+}
+
+fn pattern_cmd(a: PatternArgs) -> Result<()> {
+    let mut out = std::io::stdout();
+    for p in &a.policies {
+        let bytes = trainer::eval::read_policy(p)?;
+        let f = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64)?;
+        let v = pattern::classify(&f.rows);
+        if a.json {
+            writeln!(out, "{}", serde_json::json!({"policy": p.display().to_string(), "verdict": v}))?;
+        } else {
+            let ft = &v.features;
+            writeln!(
+                out,
+                "{}: {} (glide {:.2}, w_cv {:.2}, tau_sd {:.2}, tau switches {}, half turns {:.1}; halves {} / {})",
+                p.display(),
+                v.pattern.name(),
+                ft.glide_fraction,
+                ft.w_cv,
+                ft.tau_sd,
+                ft.tau_switches,
+                ft.half_turns,
+                v.first_half.name(),
+                v.second_half.name()
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Runs `glider sweep`.
+///
+/// # Errors
+/// Bad arguments or plan (before anything is written), a failed cell, I/O.
+pub fn run_cli(a: SweepArgs) -> Result<()> {
+    match a.command {
+        SweepCommand::Plan(p) => plan(p),
+        SweepCommand::Cell(c) => run_one(c),
+        SweepCommand::Run(r) => run(r),
+        SweepCommand::Slurm(s) => slurm(s),
+        SweepCommand::Collect(c) => collect(c),
+        SweepCommand::Pattern(p) => pattern_cmd(p),
+    }
+}

@@ -1,0 +1,305 @@
+//! `glider sweep collect`: flies every finished cell's policy
+//! deterministically from the origin and from held-out starts, classifies
+//! its flight pattern, and writes `DIR/summary.{md,json}`, `DIR/phase.svg`
+//! and one flight figure per cell (`cells/NAME/flight.{csv,svg}`).
+use super::cell::{state, CellState};
+use super::pattern::{classify, Pattern, Verdict};
+use super::plan::{Objective, Plan};
+use super::SweepError;
+use crate::eval::{fly, read_policy, Precision};
+use crate::fsio::{read_text, write_atomic, MAX_CONFIG_BYTES};
+use crate::robustness::report::{TOL_THETA_DEG, TOL_X};
+use crate::robustness::{Condition, StartSet, Study};
+use serde::Serialize;
+use std::path::Path;
+
+/// The seed of the held-out starts: `glider robustness`'s default
+/// (`--seed 1000003`), so `glider robustness --starts train --flights N
+/// --sigma 0` flies the same starts.
+pub const HELD_OUT_SEED: u64 = 1_000_003;
+/// Held-out flights per cell by default.
+pub const HELD_OUT_FLIGHTS: u64 = 100;
+
+/// The held-out starts' result of one cell.
+#[derive(Clone, Debug, Serialize)]
+pub struct HeldOut {
+    /// `train` (the training start distribution, drawn with the seed).
+    pub starts: String,
+    /// Its seed.
+    pub seed: u64,
+    /// Flights.
+    pub flights: u64,
+    /// Fraction of them within 0.1 of x = 100 and 1° of 45°.
+    pub within_tolerance: f64,
+}
+
+/// One cell of the summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct CellSummary {
+    /// Its index.
+    pub index: usize,
+    /// Its name.
+    pub name: String,
+    /// `time` or `energy`.
+    pub objective: Objective,
+    /// β.
+    pub beta: f64,
+    /// ρ*.
+    pub rho: f64,
+    /// I = ρ*·β.
+    #[serde(rename = "I")]
+    pub i: f64,
+    /// Seed.
+    pub seed: u64,
+    /// `pending`, `started`, `finished`, `failed`.
+    pub status: String,
+    /// Why it failed or could not be flown.
+    pub error: Option<String>,
+    /// The deterministic flight from the origin landed within 0.1 and 1°.
+    pub within_tolerance: Option<bool>,
+    /// Its outcome.
+    pub outcome: Option<String>,
+    /// x_T.
+    #[serde(rename = "x_T")]
+    pub x_t: Option<f64>,
+    /// θ_T in degrees.
+    #[serde(rename = "theta_T")]
+    pub theta_t: Option<f64>,
+    /// T.
+    #[serde(rename = "T")]
+    pub t: Option<f64>,
+    /// E.
+    #[serde(rename = "E")]
+    pub e: Option<f64>,
+    /// The flight pattern of that flight.
+    pub pattern: Option<Pattern>,
+    /// The classifier's features and half verdicts.
+    pub pattern_detail: Option<Verdict>,
+    /// The held-out starts.
+    pub held_out: Option<HeldOut>,
+    /// Environment steps trained (from the policy's JSON).
+    pub env_steps: Option<u64>,
+    /// Wall-clock seconds of the training (from the policy's JSON).
+    pub wall_s: Option<f64>,
+    /// Threads the training used (from the policy's JSON).
+    pub threads: Option<u64>,
+}
+
+/// The whole summary (`summary.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// Cells in the plan.
+    pub planned: usize,
+    /// Cells finished and flown.
+    pub finished: usize,
+    /// Finished cells within the tolerance.
+    pub within_tolerance: usize,
+    /// Names of the cells not finished (pending or started).
+    pub missing: Vec<String>,
+    /// Names of the failed cells (training failed or the policy cannot be flown).
+    pub failed: Vec<String>,
+    /// The per-cell budget.
+    pub budget: super::plan::Budget,
+    /// Every cell of the plan.
+    pub cells: Vec<CellSummary>,
+}
+
+/// Options of `collect`.
+#[derive(Clone, Copy, Debug)]
+pub struct CollectOptions {
+    /// Held-out flights per cell (0: none).
+    pub held_out_flights: u64,
+}
+
+fn policy_json(path: &Path) -> Option<serde_json::Value> {
+    let text = read_text(&path.with_extension("json"), MAX_CONFIG_BYTES).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+fn fly_cell(dir: &Path, s: &mut CellSummary, policy: &str, opts: CollectOptions) -> Result<(), String> {
+    let path = dir.join(policy);
+    let bytes = read_policy(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let f = fly(bytes.as_bytes(), 0.0, 0.0, Precision::F64).map_err(|e| e.to_string())?;
+    let v = classify(&f.rows);
+    let run = path.parent().unwrap_or(dir);
+    let csv = run.join("flight.csv");
+    crate::simulate::write_csv(&csv, crate::plot::flight::COLUMNS.join(",").as_str(), &f.rows)
+        .map_err(|e| e.to_string())?;
+    let title = format!(
+        "{} (beta {}, rho* {}): {} x_T {:.3}, theta_T {:.2}°, T {:.2}, E {:.3}, {}",
+        s.objective.name(),
+        s.beta,
+        s.rho,
+        f.outcome,
+        f.x_t,
+        f.theta_t_deg,
+        f.t,
+        f.e,
+        v.pattern.name()
+    );
+    crate::plot::trajectory_svg(&csv, &run.join("flight.svg"), &title).map_err(|e| e.to_string())?;
+    s.within_tolerance = Some(f.within(TOL_X, TOL_THETA_DEG));
+    s.outcome = Some(f.outcome.clone());
+    s.x_t = Some(f.x_t);
+    s.theta_t = Some(f.theta_t_deg);
+    s.t = Some(f.t);
+    s.e = Some(f.e);
+    s.pattern = Some(v.pattern);
+    s.pattern_detail = Some(v);
+    if let Some(j) = policy_json(&path) {
+        s.env_steps = j["env_steps"].as_u64();
+        s.wall_s = j["wall_s"].as_f64();
+        s.threads = j["config"]["threads"].as_u64();
+    }
+    if opts.held_out_flights > 0 {
+        let study = Study {
+            conditions: vec![Condition::model_noise(0.0)],
+            flights: opts.held_out_flights,
+            starts: StartSet::Train,
+            seed: HELD_OUT_SEED,
+            precision: Precision::F64,
+        };
+        let r = crate::robustness::run(bytes.as_bytes(), &study, &|| {}).map_err(|e| e.to_string())?;
+        let within = r
+            .flights
+            .iter()
+            .filter(|f| {
+                f.outcome == "landed"
+                    && (f.x_t - 100.0).abs() <= TOL_X
+                    && (f.theta_t_deg - 45.0).abs() <= TOL_THETA_DEG
+            })
+            .count();
+        s.held_out = Some(HeldOut {
+            starts: "train".into(),
+            seed: HELD_OUT_SEED,
+            flights: opts.held_out_flights,
+            within_tolerance: within as f64 / r.flights.len().max(1) as f64,
+        });
+    }
+    Ok(())
+}
+
+/// Flies and classifies every finished cell of `plan` in `dir`; cells not
+/// finished, failed, or whose policy cannot be flown are reported in the
+/// summary, never an error.
+pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
+    let mut cells = Vec::with_capacity(plan.cells.len());
+    let (mut missing, mut failed) = (Vec::new(), Vec::new());
+    for c in &plan.cells {
+        let st = state(dir, c);
+        let mut s = CellSummary {
+            index: c.index,
+            name: c.name.clone(),
+            objective: c.objective,
+            beta: c.beta,
+            rho: c.rho,
+            i: c.beta * c.rho,
+            seed: c.seed,
+            status: st.name().into(),
+            error: None,
+            within_tolerance: None,
+            outcome: None,
+            x_t: None,
+            theta_t: None,
+            t: None,
+            e: None,
+            pattern: None,
+            pattern_detail: None,
+            held_out: None,
+            env_steps: None,
+            wall_s: None,
+            threads: None,
+        };
+        match st {
+            CellState::Finished => {
+                if let Err(e) = fly_cell(dir, &mut s, &c.policy, opts) {
+                    s.status = "failed".into();
+                    s.error = Some(format!("cannot fly the policy: {e}"));
+                    failed.push(c.name.clone());
+                }
+            }
+            CellState::Failed(why) => {
+                s.error = Some(why);
+                failed.push(c.name.clone());
+            }
+            CellState::Pending | CellState::Started => missing.push(c.name.clone()),
+        }
+        cells.push(s);
+    }
+    let finished = cells.iter().filter(|c| c.status == "finished").count();
+    let within = cells.iter().filter(|c| c.within_tolerance == Some(true)).count();
+    Summary {
+        planned: plan.cells.len(),
+        finished,
+        within_tolerance: within,
+        missing,
+        failed,
+        budget: plan.budget.clone(),
+        cells,
+    }
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("–".into(), |x| format!("{x:.digits$}"))
+}
+
+/// The summary as Markdown: the counts, then one table row per cell.
+pub fn markdown(s: &Summary) -> String {
+    let mut m = String::from("# Sweep summary\n\n");
+    m += &format!(
+        "{} of {} cells finished; {} land within {} of x = 100 and {}° of 45° (deterministic flight from the origin).\n",
+        s.finished, s.planned, s.within_tolerance, TOL_X, TOL_THETA_DEG
+    );
+    if !s.missing.is_empty() {
+        m += &format!("\nNot finished ({}): {}\n", s.missing.len(), s.missing.join(", "));
+    }
+    if !s.failed.is_empty() {
+        m += &format!("\nFailed ({}): {}\n", s.failed.len(), s.failed.join(", "));
+    }
+    m += "\n| # | objective | β | ρ* | I | seed | status | within | x_T | θ_T | T | E | pattern | held-out within | steps | wall s |\n";
+    m += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for c in &s.cells {
+        m += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            c.index,
+            c.objective.name(),
+            c.beta,
+            c.rho,
+            c.i,
+            c.seed,
+            match &c.error {
+                Some(e) => format!("{} ({})", c.status, e.replace('|', "/")),
+                None => c.status.clone(),
+            },
+            c.within_tolerance.map_or("–", |w| if w { "yes" } else { "no" }),
+            opt(c.x_t, 3),
+            opt(c.theta_t, 2),
+            opt(c.t, 2),
+            opt(c.e, 3),
+            c.pattern.map_or("–", Pattern::name),
+            c.held_out
+                .as_ref()
+                .map_or("–".into(), |h| format!("{:.0}% of {}", 100.0 * h.within_tolerance, h.flights)),
+            c.env_steps.map_or("–".into(), |v| v.to_string()),
+            opt(c.wall_s, 0),
+        );
+    }
+    m
+}
+
+/// Runs `collect` and writes `summary.json`, `summary.md` and `phase.svg`
+/// into `dir`.
+///
+/// # Errors
+/// Writing the files.
+pub fn write_summary(dir: &Path, plan: &Plan, opts: CollectOptions) -> Result<Summary, SweepError> {
+    let s = collect(dir, plan, opts);
+    let json = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&s).map_err(|e| SweepError::Invalid(e.to_string()))? + "\n";
+    write_atomic(&json, text.as_bytes()).map_err(|e| SweepError::io(&json, e))?;
+    let md = dir.join("summary.md");
+    write_atomic(&md, markdown(&s).as_bytes()).map_err(|e| SweepError::io(&md, e))?;
+    let svg = dir.join("phase.svg");
+    super::phase::phase_svg(&s, &svg).map_err(|e| SweepError::Invalid(format!("{}: {e}", svg.display())))?;
+    Ok(s)
+}
