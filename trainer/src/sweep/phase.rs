@@ -2,7 +2,8 @@
 //! patterns over (ρ*, β) — triangles bounding, squares tumbling, a star
 //! mixed, a cross undetermined — with the line I = ρ*·β = 30 dashed;
 //! (b) T of the time-optimal and (c) E of the energy-optimal cells against
-//! β, symbols coloured by ρ* as in the paper.
+//! β, symbols coloured by ρ* as in the paper (filled: the flight lands
+//! within 0.1 and 1°; open: it does not).
 use super::collect::{CellSummary, Summary};
 use super::pattern::Pattern;
 use super::plan::Objective;
@@ -41,6 +42,13 @@ struct PhaseFigure<'a> {
     s: &'a Summary,
 }
 
+/// A tick label: at most 4 decimals, no trailing zeros.
+fn tick(v: &f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
 /// A log range around the positive values of `v`.
 fn log_range(v: impl Iterator<Item = f64> + Clone) -> std::ops::Range<f64> {
     let lo = v.clone().filter(|x| *x > 0.0).fold(f64::INFINITY, f64::min);
@@ -49,6 +57,17 @@ fn log_range(v: impl Iterator<Item = f64> + Clone) -> std::ops::Range<f64> {
         return 0.01..1.0;
     }
     (lo / 1.5)..(hi * 1.5)
+}
+
+/// A five-pointed star around (x, y), in pixels.
+fn star(x: i32, y: i32) -> Vec<(i32, i32)> {
+    (0..10)
+        .map(|k| {
+            let a = std::f64::consts::PI * (k as f64 / 5.0 - 0.5);
+            let r = if k % 2 == 0 { 10.0 } else { 4.0 };
+            (x + (r * a.cos()) as i32, y + (r * a.sin()) as i32)
+        })
+        .collect()
 }
 
 fn rhos(cells: &[&CellSummary]) -> Vec<f64> {
@@ -74,7 +93,31 @@ impl PhaseFigure<'_> {
             .y_label_area_size(55)
             .build_cartesian_2d(rr.clone().log_scale(), br.clone().log_scale())
             .map_err(msg)?;
-        ch.configure_mesh().x_desc("rho*").y_desc("beta").draw().map_err(msg)?;
+        ch.configure_mesh()
+            .x_desc("rho*")
+            .y_desc("beta")
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
+            .draw()
+            .map_err(msg)?;
+        // Legend entries of the symbols (black; the colours are rho*).
+        let k = BLACK.filled();
+        ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(msg)?
+            .label("bounding")
+            .legend(move |(a, b)| TriangleMarker::new((a + 10, b), 6, k));
+        ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(msg)?
+            .label("tumbling")
+            .legend(move |(a, b)| Rectangle::new([(a + 5, b - 5), (a + 15, b + 5)], k));
+        ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(msg)?
+            .label("mixed")
+            .legend(move |(a, b)| Polygon::new(star(a + 10, b), k));
+        ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(msg)?
+            .label("not flown (open circle)")
+            .legend(move |(a, b)| Circle::new((a + 10, b), 4, BLACK.stroke_width(2)));
         // I = rho* beta = 30: beta = 30 / rho*.
         let line: Vec<(f64, f64)> = (0..=100)
             .map(|i| {
@@ -99,14 +142,7 @@ impl PhaseFigure<'_> {
                     ch.draw_series(std::iter::once(at + Rectangle::new([(-6, -6), (6, 6)], fill)))
                 }
                 Some(Pattern::Mixed) => {
-                    let star: Vec<(i32, i32)> = (0..10)
-                        .map(|k| {
-                            let a = std::f64::consts::PI * (k as f64 / 5.0 - 0.5);
-                            let r = if k % 2 == 0 { 10.0 } else { 4.0 };
-                            ((r * a.cos()) as i32, (r * a.sin()) as i32)
-                        })
-                        .collect();
-                    ch.draw_series(std::iter::once(at + Polygon::new(star, fill)))
+                    ch.draw_series(std::iter::once(at + Polygon::new(star(0, 0), fill)))
                 }
                 Some(Pattern::Undetermined) => {
                     ch.draw_series(std::iter::once(at + Cross::new((0, 0), 6, st)))
@@ -117,7 +153,7 @@ impl PhaseFigure<'_> {
             .map_err(msg)?;
         }
         ch.configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::LowerLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
@@ -146,8 +182,14 @@ impl PhaseFigure<'_> {
             .y_label_area_size(55)
             .build_cartesian_2d(br.log_scale(), yr)
             .map_err(msg)?;
-        ch.configure_mesh().x_desc("beta").y_desc(label).draw().map_err(msg)?;
-        for rho in rhos(&cells) {
+        ch.configure_mesh()
+            .x_desc("beta")
+            .y_desc(label)
+            .x_label_formatter(&tick)
+            .draw()
+            .map_err(msg)?;
+        let series = rhos(&cells);
+        for &rho in &series {
             let col = rho_colour(rho);
             let mut pts: Vec<(f64, f64)> = cells
                 .iter()
@@ -157,10 +199,21 @@ impl PhaseFigure<'_> {
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             ch.draw_series(LineSeries::new(pts.clone(), col.stroke_width(1)))
                 .map_err(msg)?;
-            ch.draw_series(pts.iter().map(|&p| Circle::new(p, 5, col.filled())))
+            // Filled: landed within the tolerance; open: not.
+            ch.draw_series(pts.iter().map(|&p| Circle::new(p, 5, col.stroke_width(2))))
                 .map_err(msg)?
                 .label(format!("rho* = {rho}"))
                 .legend(move |(a, b)| Circle::new((a + 10, b), 5, col.filled()));
+            ch.draw_series(
+                cells
+                    .iter()
+                    .filter(|c| c.rho == rho && c.within_tolerance == Some(true))
+                    .filter_map(|c| val(c).map(|v| Circle::new((c.beta, v), 5, col.filled()))),
+            )
+            .map_err(msg)?;
+        }
+        if series.is_empty() {
+            return Ok(());
         }
         ch.configure_series_labels()
             .position(SeriesLabelPosition::UpperLeft)
