@@ -167,8 +167,13 @@ fn plan(a: PlanArgs) -> Result<()> {
         None => None,
     };
     let cfg: Config = match &config_text {
-        Some(t) => toml::from_str(t)
-            .with_context(|| format!("config {}", a.config.as_deref().unwrap_or(Path::new("")).display()))?,
+        Some(t) => toml::from_str(t).map_err(|e: toml::de::Error| {
+            anyhow::anyhow!(
+                "config {}: {}",
+                a.config.as_deref().unwrap_or(Path::new("")).display(),
+                e.message()
+            )
+        })?,
         None => Config::default(),
     };
     cfg.validate()?;
@@ -202,9 +207,8 @@ fn run_one(a: CellArgs) -> Result<()> {
     let index = match a.index {
         Some(i) => i,
         None => {
-            let v = std::env::var("SLURM_ARRAY_TASK_ID").map_err(|_| {
-                anyhow::anyhow!("no --index and SLURM_ARRAY_TASK_ID is not set")
-            })?;
+            let v = std::env::var("SLURM_ARRAY_TASK_ID")
+                .map_err(|_| anyhow::anyhow!("no --index and SLURM_ARRAY_TASK_ID is not set"))?;
             v.trim()
                 .parse()
                 .map_err(|_| anyhow::anyhow!("SLURM_ARRAY_TASK_ID {v:?} is not a cell index"))?
@@ -218,7 +222,13 @@ fn run_one(a: CellArgs) -> Result<()> {
     let threads = a
         .threads
         .or(plan.budget.threads)
-        .or_else(|| std::env::var("SLURM_CPUS_PER_TASK").ok()?.trim().parse().ok())
+        .or_else(|| {
+            std::env::var("SLURM_CPUS_PER_TASK")
+                .ok()?
+                .trim()
+                .parse()
+                .ok()
+        })
         .unwrap_or_else(cores);
     let ran = cell::run_cell(&a.dir, &plan, index, threads, &exe()?)?;
     let c = &plan.cells[index];
@@ -277,7 +287,12 @@ fn slurm(a: SlurmArgs) -> Result<()> {
     };
     let s = write_scripts(&a.dir, &plan, &exe()?, &o)?;
     let mut out = std::io::stdout();
-    writeln!(out, "wrote {} and {}; submit with:", s.sweep.display(), s.collect.display())?;
+    writeln!(
+        out,
+        "wrote {} and {}; submit with:",
+        s.sweep.display(),
+        s.collect.display()
+    )?;
     for c in &s.commands {
         writeln!(out, "{c}")?;
     }
@@ -313,7 +328,11 @@ fn pattern_cmd(a: PatternArgs) -> Result<()> {
         let f = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64)?;
         let v = pattern::classify(&f.rows);
         if a.json {
-            writeln!(out, "{}", serde_json::json!({"policy": p.display().to_string(), "verdict": v}))?;
+            writeln!(
+                out,
+                "{}",
+                serde_json::json!({"policy": p.display().to_string(), "verdict": v})
+            )?;
         } else {
             let ft = &v.features;
             writeln!(

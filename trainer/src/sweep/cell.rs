@@ -152,6 +152,22 @@ pub enum Ran {
     Resumed,
 }
 
+/// Takes the exclusive `flock` of `f` without waiting: `Ok(false)` if
+/// another open file description holds it.
+fn try_lock(f: &File) -> std::io::Result<bool> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a file descriptor this `File` owns.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+        Ok(false)
+    } else {
+        Err(e)
+    }
+}
+
 /// Sets up the spawned training: it dies with this thread (so a killed
 /// runner leaves no training behind) and inherits the lock file (so the
 /// lock lasts until the training has gone too).
@@ -217,12 +233,10 @@ pub fn run_cell(
         .write(true)
         .open(&lock_path)
         .map_err(|e| SweepError::io(&lock_path, e))?;
-    match lock.try_lock() {
-        Ok(()) => {}
-        Err(std::fs::TryLockError::WouldBlock) => {
-            return Err(cerr("is being run by another process (its .lock is held)".into()))
-        }
-        Err(std::fs::TryLockError::Error(e)) => return Err(SweepError::io(&lock_path, e)),
+    if !try_lock(&lock).map_err(|e| SweepError::io(&lock_path, e))? {
+        return Err(cerr(
+            "is being run by another process (its .lock is held)".into(),
+        ));
     }
     if state(dir, cell) == CellState::Finished {
         return Ok(Ran::AlreadyFinished);

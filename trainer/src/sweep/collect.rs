@@ -116,15 +116,24 @@ fn policy_json(path: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&text).ok()
 }
 
-fn fly_cell(dir: &Path, s: &mut CellSummary, policy: &str, opts: CollectOptions) -> Result<(), String> {
+fn fly_cell(
+    dir: &Path,
+    s: &mut CellSummary,
+    policy: &str,
+    opts: CollectOptions,
+) -> Result<(), String> {
     let path = dir.join(policy);
     let bytes = read_policy(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let f = fly(bytes.as_bytes(), 0.0, 0.0, Precision::F64).map_err(|e| e.to_string())?;
     let v = classify(&f.rows);
     let run = path.parent().unwrap_or(dir);
     let csv = run.join("flight.csv");
-    crate::simulate::write_csv(&csv, crate::plot::flight::COLUMNS.join(",").as_str(), &f.rows)
-        .map_err(|e| e.to_string())?;
+    crate::simulate::write_csv(
+        &csv,
+        crate::plot::flight::COLUMNS.join(",").as_str(),
+        &f.rows,
+    )
+    .map_err(|e| e.to_string())?;
     let title = format!(
         "{} (beta {}, rho* {}): {} x_T {:.3}, theta_T {:.2}°, T {:.2}, E {:.3}, {}",
         s.objective.name(),
@@ -137,7 +146,8 @@ fn fly_cell(dir: &Path, s: &mut CellSummary, policy: &str, opts: CollectOptions)
         f.e,
         v.pattern.name()
     );
-    crate::plot::trajectory_svg(&csv, &run.join("flight.svg"), &title).map_err(|e| e.to_string())?;
+    crate::plot::trajectory_svg(&csv, &run.join("flight.svg"), &title)
+        .map_err(|e| e.to_string())?;
     s.within_tolerance = Some(f.within(TOL_X, TOL_THETA_DEG));
     s.outcome = Some(f.outcome.clone());
     s.x_t = Some(f.x_t);
@@ -159,7 +169,8 @@ fn fly_cell(dir: &Path, s: &mut CellSummary, policy: &str, opts: CollectOptions)
             seed: HELD_OUT_SEED,
             precision: Precision::F64,
         };
-        let r = crate::robustness::run(bytes.as_bytes(), &study, &|| {}).map_err(|e| e.to_string())?;
+        let r =
+            crate::robustness::run(bytes.as_bytes(), &study, &|| {}).map_err(|e| e.to_string())?;
         let within = r
             .flights
             .iter()
@@ -227,7 +238,10 @@ pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
         cells.push(s);
     }
     let finished = cells.iter().filter(|c| c.status == "finished").count();
-    let within = cells.iter().filter(|c| c.within_tolerance == Some(true)).count();
+    let within = cells
+        .iter()
+        .filter(|c| c.within_tolerance == Some(true))
+        .count();
     Summary {
         planned: plan.cells.len(),
         finished,
@@ -251,7 +265,11 @@ pub fn markdown(s: &Summary) -> String {
         s.finished, s.planned, s.within_tolerance, TOL_X, TOL_THETA_DEG
     );
     if !s.missing.is_empty() {
-        m += &format!("\nNot finished ({}): {}\n", s.missing.len(), s.missing.join(", "));
+        m += &format!(
+            "\nNot finished ({}): {}\n",
+            s.missing.len(),
+            s.missing.join(", ")
+        );
     }
     if !s.failed.is_empty() {
         m += &format!("\nFailed ({}): {}\n", s.failed.len(), s.failed.join(", "));
@@ -271,15 +289,18 @@ pub fn markdown(s: &Summary) -> String {
                 Some(e) => format!("{} ({})", c.status, e.replace('|', "/")),
                 None => c.status.clone(),
             },
-            c.within_tolerance.map_or("–", |w| if w { "yes" } else { "no" }),
+            c.within_tolerance
+                .map_or("–", |w| if w { "yes" } else { "no" }),
             opt(c.x_t, 3),
             opt(c.theta_t, 2),
             opt(c.t, 2),
             opt(c.e, 3),
             c.pattern.map_or("–", Pattern::name),
-            c.held_out
-                .as_ref()
-                .map_or("–".into(), |h| format!("{:.0}% of {}", 100.0 * h.within_tolerance, h.flights)),
+            c.held_out.as_ref().map_or("–".into(), |h| format!(
+                "{:.0}% of {}",
+                100.0 * h.within_tolerance,
+                h.flights
+            )),
             c.env_steps.map_or("–".into(), |v| v.to_string()),
             opt(c.wall_s, 0),
         );
@@ -295,11 +316,13 @@ pub fn markdown(s: &Summary) -> String {
 pub fn write_summary(dir: &Path, plan: &Plan, opts: CollectOptions) -> Result<Summary, SweepError> {
     let s = collect(dir, plan, opts);
     let json = dir.join("summary.json");
-    let text = serde_json::to_string_pretty(&s).map_err(|e| SweepError::Invalid(e.to_string()))? + "\n";
+    let text =
+        serde_json::to_string_pretty(&s).map_err(|e| SweepError::Invalid(e.to_string()))? + "\n";
     write_atomic(&json, text.as_bytes()).map_err(|e| SweepError::io(&json, e))?;
     let md = dir.join("summary.md");
     write_atomic(&md, markdown(&s).as_bytes()).map_err(|e| SweepError::io(&md, e))?;
     let svg = dir.join("phase.svg");
-    super::phase::phase_svg(&s, &svg).map_err(|e| SweepError::Invalid(format!("{}: {e}", svg.display())))?;
+    super::phase::phase_svg(&s, &svg)
+        .map_err(|e| SweepError::Invalid(format!("{}: {e}", svg.display())))?;
     Ok(s)
 }

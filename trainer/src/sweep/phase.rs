@@ -19,15 +19,18 @@ pub const I_BOUNDARY: f64 = 30.0;
 /// The paper's colour of ρ* (red 25, orange 50, yellow 100, lime 200,
 /// green 400, blue 800); other values grey.
 pub fn rho_colour(rho: f64) -> RGBColor {
-    match rho {
-        r if r == 25.0 => RGBColor(220, 30, 30),
-        r if r == 50.0 => RGBColor(255, 140, 0),
-        r if r == 100.0 => RGBColor(230, 200, 0),
-        r if r == 200.0 => RGBColor(140, 220, 0),
-        r if r == 400.0 => RGBColor(0, 150, 60),
-        r if r == 800.0 => RGBColor(30, 60, 220),
-        _ => RGBColor(110, 110, 110),
-    }
+    const PALETTE: [(f64, RGBColor); 6] = [
+        (25.0, RGBColor(220, 30, 30)),
+        (50.0, RGBColor(255, 140, 0)),
+        (100.0, RGBColor(230, 200, 0)),
+        (200.0, RGBColor(140, 220, 0)),
+        (400.0, RGBColor(0, 150, 60)),
+        (800.0, RGBColor(30, 60, 220)),
+    ];
+    PALETTE
+        .iter()
+        .find(|(r, _)| *r == rho)
+        .map_or(RGBColor(110, 110, 110), |&(_, c)| c)
 }
 
 /// Draws the figure of `s` into `out` (SVG or PNG by the extension).
@@ -83,7 +86,12 @@ fn rhos(cells: &[&CellSummary]) -> Vec<f64> {
 
 impl PhaseFigure<'_> {
     fn pattern_map<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let cells: Vec<&CellSummary> = self.s.cells.iter().filter(|c| c.objective == Objective::Time).collect();
+        let cells: Vec<&CellSummary> = self
+            .s
+            .cells
+            .iter()
+            .filter(|c| c.objective == Objective::Time)
+            .collect();
         let rr = log_range(self.s.cells.iter().map(|c| c.rho));
         let br = log_range(self.s.cells.iter().map(|c| c.beta));
         let mut ch = ChartBuilder::on(area)
@@ -138,9 +146,9 @@ impl PhaseFigure<'_> {
                 Some(Pattern::Bounding) => {
                     ch.draw_series(std::iter::once(at + TriangleMarker::new((0, 0), 8, fill)))
                 }
-                Some(Pattern::Tumbling) => {
-                    ch.draw_series(std::iter::once(at + Rectangle::new([(-6, -6), (6, 6)], fill)))
-                }
+                Some(Pattern::Tumbling) => ch.draw_series(std::iter::once(
+                    at + Rectangle::new([(-6, -6), (6, 6)], fill),
+                )),
                 Some(Pattern::Mixed) => {
                     ch.draw_series(std::iter::once(at + Polygon::new(star(0, 0), fill)))
                 }
@@ -168,7 +176,12 @@ impl PhaseFigure<'_> {
         title: &str,
         label: &str,
     ) -> Result<(), String> {
-        let cells: Vec<&CellSummary> = self.s.cells.iter().filter(|c| c.objective == objective).collect();
+        let cells: Vec<&CellSummary> = self
+            .s
+            .cells
+            .iter()
+            .filter(|c| c.objective == objective)
+            .collect();
         let val = |c: &CellSummary| match objective {
             Objective::Time => c.t,
             Objective::Energy => c.e,

@@ -97,7 +97,9 @@ impl Grid {
         }
         for (name, v) in [("beta", &self.beta), ("rho", &self.rho)] {
             if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
-                return bad(format!("--{name} values must be finite and positive, got {x}"));
+                return bad(format!(
+                    "--{name} values must be finite and positive, got {x}"
+                ));
             }
             for (i, a) in v.iter().enumerate() {
                 if v[..i].contains(a) {
@@ -230,7 +232,8 @@ impl Plan {
                 for &rho in &grid.rho {
                     for &seed in &grid.seeds {
                         let index = cells.len();
-                        let name = format!("{index:03}-{}-b{beta}-r{rho}-s{seed}", objective.name());
+                        let name =
+                            format!("{index:03}-{}-b{beta}-r{rho}-s{seed}", objective.name());
                         let run_dir = format!("cells/{name}");
                         let policy = format!("{run_dir}/{name}.policy");
                         let mut args: Vec<String> = [
@@ -308,7 +311,9 @@ impl Plan {
         }
         if let Some(m) = self.budget.minutes {
             if !(m.is_finite() && m > 0.0) {
-                return bad(format!("budget minutes must be finite and positive, got {m}"));
+                return bad(format!(
+                    "budget minutes must be finite and positive, got {m}"
+                ));
             }
         }
         if self.budget.threads == Some(0) {
@@ -354,7 +359,10 @@ impl Plan {
                 ));
             }
             if c.run_dir != format!("cells/{}", c.name) {
-                return cbad(format!("run_dir {:?} is not \"cells/{}\"", c.run_dir, c.name));
+                return cbad(format!(
+                    "run_dir {:?} is not \"cells/{}\"",
+                    c.run_dir, c.name
+                ));
             }
             if !(plain_relative(&c.policy)
                 && c.policy.starts_with(&format!("{}/", c.run_dir))
@@ -445,7 +453,7 @@ impl Plan {
         let cfg_path = dir.join(CONFIG_FILE);
         let same = |p: &Path, want: &str| std::fs::read_to_string(p).ok().as_deref() == Some(want);
         if path.exists() {
-            let cfg_ok = config.is_none_or(|c| same(&cfg_path, c));
+            let cfg_ok = config.map_or(true, |c| same(&cfg_path, c));
             if same(&path, &text) && cfg_ok {
                 return Ok(false);
             }

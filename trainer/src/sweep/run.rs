@@ -39,7 +39,9 @@ pub struct RunOptions {
 
 /// Threads per cell: `cores / jobs`, at least 1 (unless the plan pins them).
 pub fn threads_per_cell(plan: &Plan, o: RunOptions) -> usize {
-    plan.budget.threads.unwrap_or((o.cores / o.jobs.max(1)).max(1))
+    plan.budget
+        .threads
+        .unwrap_or((o.cores / o.jobs.max(1)).max(1))
 }
 
 /// Runs every unfinished cell of `plan` in `dir` with the `glider`
@@ -48,7 +50,12 @@ pub fn threads_per_cell(plan: &Plan, o: RunOptions) -> usize {
 /// # Errors
 /// [`SweepError::Invalid`] for `jobs == 0`; a cell's I/O error. A failed
 /// training is reported in [`RunReport::failed`], not an error.
-pub fn run_all(dir: &Path, plan: &Plan, exe: &Path, o: RunOptions) -> Result<RunReport, SweepError> {
+pub fn run_all(
+    dir: &Path,
+    plan: &Plan,
+    exe: &Path,
+    o: RunOptions,
+) -> Result<RunReport, SweepError> {
     if o.jobs == 0 {
         return Err(SweepError::Invalid("--jobs must be at least 1".into()));
     }
@@ -75,7 +82,12 @@ pub fn run_all(dir: &Path, plan: &Plan, exe: &Path, o: RunOptions) -> Result<Run
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     overall.set_position(report.already as u64);
-    overall.set_message(format!("{} to run, {} jobs × {} threads", queue.len(), o.jobs, threads));
+    overall.set_message(format!(
+        "{} to run, {} jobs × {} threads",
+        queue.len(),
+        o.jobs,
+        threads
+    ));
     if plain {
         eprintln!(
             "sweep: {} cells, {} finished, {} to run, {} jobs × {} threads",
@@ -113,45 +125,46 @@ pub fn run_all(dir: &Path, plan: &Plan, exe: &Path, o: RunOptions) -> Result<Run
         });
         let workers: Vec<_> = (0..o.jobs)
             .map(|_| {
-                sc.spawn(|| loop {
-                    let Some(i) = queue.lock().ok().and_then(|mut q| q.pop_front()) else {
-                        break;
-                    };
-                    let c = &plan.cells[i];
-                    let len = match (total_steps, minutes) {
-                        (None, Some(m)) => (m * 60.0) as u64,
-                        (Some(s), _) => s,
-                        (None, None) => crate_default_steps(),
-                    };
-                    let bar = mp.insert_before(&overall, ProgressBar::new(len));
-                    bar.set_style(cell_style.clone());
-                    bar.set_prefix(c.name.clone());
-                    if plain {
-                        eprintln!("sweep: cell {} {} starts", i, c.name);
-                    }
-                    if let Ok(mut r) = running.lock() {
-                        r.push((i, bar.clone()));
-                    }
-                    let r = run_cell(dir, plan, i, threads, exe);
-                    if let Ok(mut g) = running.lock() {
-                        g.retain(|(j, _)| *j != i);
-                    }
-                    bar.finish_and_clear();
-                    mp.remove(&bar);
-                    let line = match &r {
-                        Ok(_) => format!("cell {i} {} finished", c.name),
-                        Err(e) => format!("cell {i} failed: {e}"),
-                    };
-                    if r.is_ok() {
-                        overall.inc(1);
-                    }
-                    if plain {
-                        eprintln!("sweep: {line}");
-                    } else {
-                        let _ = mp.println(line);
-                    }
-                    if let Ok(mut g) = results.lock() {
-                        g.push((i, r));
+                sc.spawn(|| {
+                    // The guard is dropped in here, not held while the cell runs.
+                    let next = || queue.lock().ok().and_then(|mut q| q.pop_front());
+                    while let Some(i) = next() {
+                        let c = &plan.cells[i];
+                        let len = match (total_steps, minutes) {
+                            (None, Some(m)) => (m * 60.0) as u64,
+                            (Some(s), _) => s,
+                            (None, None) => crate_default_steps(),
+                        };
+                        let bar = mp.insert_before(&overall, ProgressBar::new(len));
+                        bar.set_style(cell_style.clone());
+                        bar.set_prefix(c.name.clone());
+                        if plain {
+                            eprintln!("sweep: cell {} {} starts", i, c.name);
+                        }
+                        if let Ok(mut r) = running.lock() {
+                            r.push((i, bar.clone()));
+                        }
+                        let r = run_cell(dir, plan, i, threads, exe);
+                        if let Ok(mut g) = running.lock() {
+                            g.retain(|(j, _)| *j != i);
+                        }
+                        bar.finish_and_clear();
+                        mp.remove(&bar);
+                        let line = match &r {
+                            Ok(_) => format!("cell {i} {} finished", c.name),
+                            Err(e) => format!("cell {i} failed: {e}"),
+                        };
+                        if r.is_ok() {
+                            overall.inc(1);
+                        }
+                        if plain {
+                            eprintln!("sweep: {line}");
+                        } else {
+                            let _ = mp.println(line);
+                        }
+                        if let Ok(mut g) = results.lock() {
+                            g.push((i, r));
+                        }
                     }
                 })
             })

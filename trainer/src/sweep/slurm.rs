@@ -64,7 +64,12 @@ pub struct Scripts {
 ///
 /// # Errors
 /// Bad options, I/O.
-pub fn write_scripts(dir: &Path, plan: &Plan, exe: &Path, o: &SlurmOptions) -> Result<Scripts, SweepError> {
+pub fn write_scripts(
+    dir: &Path,
+    plan: &Plan,
+    exe: &Path,
+    o: &SlurmOptions,
+) -> Result<Scripts, SweepError> {
     let bad = |m: String| Err(SweepError::Invalid(m));
     if !valid_time(&o.time) {
         return bad(format!("--time {:?} is not [D-]HH:MM:SS", o.time));
@@ -76,7 +81,11 @@ pub fn write_scripts(dir: &Path, plan: &Plan, exe: &Path, o: &SlurmOptions) -> R
         return bad("--max-parallel must be at least 1".into());
     }
     if let Some(p) = &o.partition {
-        if p.is_empty() || !p.chars().all(|c| c.is_ascii_alphanumeric() || "_-.,".contains(c)) {
+        if p.is_empty()
+            || !p
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.,".contains(c))
+        {
             return bad(format!("--partition {p:?} is not a partition name"));
         }
     }
@@ -140,7 +149,10 @@ pub fn write_scripts(dir: &Path, plan: &Plan, exe: &Path, o: &SlurmOptions) -> R
         write_atomic(p, text.as_bytes()).map_err(|e| SweepError::io(p, e))?;
     }
     let commands = vec![
-        format!("jid=$(sbatch --parsable {})", sh(&sweep_path.display().to_string())),
+        format!(
+            "jid=$(sbatch --parsable {})",
+            sh(&sweep_path.display().to_string())
+        ),
         format!(
             "sbatch --dependency=afterok:${{jid%%;*}} {}",
             sh(&collect_path.display().to_string())
