@@ -19,7 +19,12 @@ repo=$PWD
 start_s=$SECONDS
 
 fail() { echo "slurm-local: FAILED: $*" >&2; exit 1; }
-[ "$(id -u)" -eq 0 ] || fail "must run as root (it installs packages and starts the Slurm daemons)"
+if [ "$(id -u)" -ne 0 ]; then
+  # Root installs the packages and runs the daemons: build as this user, then sudo.
+  command -v sudo >/dev/null || fail "must run as root (it installs packages and starts the Slurm daemons)"
+  if [ -z "${GLIDER:-}" ]; then cargo build --release -q -p trainer --bin glider; fi
+  exec sudo -E GLIDER="${GLIDER:-$repo/target/release/glider}" "$0" "$@"
+fi
 
 need=()
 for p in munge slurmctld slurmd slurm-client; do
