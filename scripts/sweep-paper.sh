@@ -3,7 +3,7 @@
 # {25, 50, 100, 200, 400, 800} x {0.025, 0.05, 0.1, 0.2, 0.4}, time and
 # energy, seed 1 (60 cells) into $DIR (default results/sweep/) with $STEPS
 # environment steps per cell (default 2,400,000: about 20 min per cell at
-# (0.1, 200) with 2 threads on the 2-core development machine, so about 20 h
+# (0.1, 200) with 2 threads on the idle 2-core development machine, so about 20 h
 # for the grid with JOBS=1; see docs/sweep.md), runs every unfinished cell
 # with `glider sweep run --jobs $JOBS`, then `glider sweep collect`.
 #

@@ -374,6 +374,116 @@ fn a_killed_cell_resumes_to_the_bits_of_an_uninterrupted_one() {
 }
 
 #[test]
+fn a_killed_local_run_resumes_and_the_slurm_scripts_are_an_afterok_array() {
+    let d = tmp("run");
+    let (whole, killed) = (d.join("whole"), d.join("killed"));
+    tiny_plan(&d, &whole, "100,200", "120000");
+    tiny_plan(&d, &killed, "100,200", "120000");
+    let run = |dir: &Path| {
+        glider(&[
+            "sweep",
+            "run",
+            "--dir",
+            &s(dir),
+            "--jobs",
+            "2",
+            "--cores",
+            "2",
+        ])
+    };
+    ok(&[
+        "sweep",
+        "run",
+        "--dir",
+        &s(&whole),
+        "--jobs",
+        "2",
+        "--cores",
+        "2",
+    ]);
+    let names = ["000-time-b0.1-r100-s1", "001-time-b0.1-r200-s1"];
+    let ckpts: Vec<PathBuf> = names
+        .iter()
+        .map(|n| killed.join(format!("cells/{n}/checkpoint.bin")))
+        .collect();
+    let mut child = run(&killed)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let began = Instant::now();
+    while !ckpts.iter().all(|c| c.exists()) && child.try_wait().unwrap().is_none() {
+        assert!(began.elapsed() < Duration::from_secs(60), "no checkpoints");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let was_running = child.try_wait().unwrap().is_none();
+    child.kill().unwrap();
+    let _ = child.wait();
+    assert!(was_running, "the run finished before it could be killed");
+    let began = Instant::now();
+    let o = loop {
+        let o = run(&killed).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        if o.status.success()
+            || !err.contains("another process")
+            || began.elapsed() > Duration::from_secs(10)
+        {
+            break o;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for n in names {
+        let p = |dir: &Path| std::fs::read(dir.join(format!("cells/{n}/{n}.policy"))).unwrap();
+        assert_eq!(p(&whole), p(&killed), "{n}");
+        let log = std::fs::read_to_string(killed.join(format!("cells/{n}/train.log"))).unwrap();
+        assert!(log.contains("(resumed)"), "{n} did not resume: {log}");
+    }
+    // Finished: nothing to run.
+    assert!(
+        ok(&["sweep", "run", "--dir", &s(&killed)]).contains("2 of 2 cells finished (0 this run)")
+    );
+
+    let out = ok(&[
+        "sweep",
+        "slurm",
+        "--dir",
+        &s(&whole),
+        "--partition",
+        "cpu",
+        "--time",
+        "00:30:00",
+        "--cpus-per-task",
+        "4",
+        "--max-parallel",
+        "1",
+    ]);
+    let sweep = std::fs::read_to_string(whole.join("sweep.sbatch")).unwrap();
+    let collect = std::fs::read_to_string(whole.join("collect.sbatch")).unwrap();
+    for want in [
+        "#SBATCH --array=0-1%1\n",
+        "#SBATCH --cpus-per-task=4\n",
+        "#SBATCH --time=00:30:00\n",
+        "#SBATCH --partition=cpu\n",
+        "logs/sweep_%A_%a.out",
+        "sweep cell --dir",
+        "--requeue",
+    ] {
+        assert!(
+            sweep.contains(want),
+            "sweep.sbatch lacks {want:?}:\n{sweep}"
+        );
+    }
+    assert!(collect.contains("sweep collect --dir"), "{collect}");
+    assert!(whole.join("logs").is_dir());
+    assert!(
+        out.contains("jid=$(sbatch --parsable")
+            && out.contains("sbatch --dependency=afterok:${jid%%;*}"),
+        "{out}"
+    );
+}
+
+#[test]
 fn collect_reports_missing_and_failed_cells() {
     let d = tmp("collect");
     let dir = d.join("p");

@@ -82,12 +82,7 @@ pub fn run_all(
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     overall.set_position(report.already as u64);
-    overall.set_message(format!(
-        "{} to run, {} jobs × {} threads",
-        queue.len(),
-        o.jobs,
-        threads
-    ));
+    overall.set_message(format!("{} jobs × {} threads", o.jobs, threads));
     if plain {
         eprintln!(
             "sweep: {} cells, {} finished, {} to run, {} jobs × {} threads",
