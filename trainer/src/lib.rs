@@ -21,4 +21,5 @@ pub mod randomize;
 pub mod robustness;
 pub mod simulate;
 pub mod study;
+pub mod sweep;
 pub mod validation;
