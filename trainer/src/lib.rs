@@ -21,9 +21,12 @@ pub mod fsio;
 pub mod oc;
 pub mod plot;
 pub mod pool;
+pub mod randomize;
 pub mod robustness;
 pub mod simulate;
 pub mod study;
+pub mod sweep;
+pub mod validation;
 
 /// Racer, at its historical path (`trainer::racer`).
 pub use algos::racer;

@@ -1,6 +1,10 @@
 //! Racer's bits, pinned: two short `glider train` runs whose exported policy
 //! file and `episodes.csv` must hash to the values recorded with the
-//! trainer before the algorithm-agnostic layout (issue 14). A change that
+//! trainer before the algorithm-agnostic layout (issue 14), with the
+//! features added since switched off (no validation set, an evaluation
+//! every episode, the nominal model: the settings of that time). The
+//! merged issue-12 trainer (validation set, `--randomize-model`) gives
+//! the same bits with them off. A change that
 //! alters Racer's arithmetic, its random draws or its logs fails here; if
 //! such a change is deliberate, re-record the digests and say so.
 use std::path::PathBuf;
@@ -16,7 +20,7 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     h
 }
 
-const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 4\n";
+const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 4\nvalidation_starts = 0\n";
 
 fn run(name: &str, extra: &[&str]) -> (u64, u64) {
     let d = std::env::temp_dir().join(format!("glider-bits-{}-{name}", std::process::id()));
@@ -36,6 +40,8 @@ fn run(name: &str, extra: &[&str]) -> (u64, u64) {
         out.display().to_string(),
         "--run-dir".into(),
         d.join("run").display().to_string(),
+        "--eval-every".into(),
+        "1".into(),
     ];
     args.extend(extra.iter().map(|s| s.to_string()));
     let o = Command::new(env!("CARGO_BIN_EXE_glider"))

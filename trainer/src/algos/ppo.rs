@@ -91,6 +91,17 @@ pub struct Config {
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
+    /// Starts in the validation set on which every evaluation scores the
+    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]; 32, 0:
+    /// the origin flight alone).
+    pub validation_starts: usize,
+    /// Seed of the validation set (2,000,003; not the training seed nor
+    /// [`crate::validation::TEST_SEED`]).
+    pub validation_seed: u64,
+    /// σ of the log-normal factor on each parameter of Ψ drawn for every
+    /// training episode (`--randomize-model`; [`crate::randomize`]); also the
+    /// validation flights' model (0: the nominal model).
+    pub randomize_model: f64,
 }
 
 impl Default for Config {
@@ -118,6 +129,9 @@ impl Default for Config {
             warmup_steps: 1 << 13,
             threads: 2,
             checkpoint_every: 200,
+            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
+            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            randomize_model: 0.0,
         }
     }
 }
@@ -134,6 +148,9 @@ impl AlgoConfig for Config {
             threads: self.threads,
             checkpoint_every: self.checkpoint_every,
             warmup_steps: self.warmup_steps,
+            validation_starts: self.validation_starts,
+            validation_seed: self.validation_seed,
+            randomize_model: self.randomize_model,
         }
     }
 
@@ -147,6 +164,9 @@ impl AlgoConfig for Config {
         self.threads = s.threads;
         self.checkpoint_every = s.checkpoint_every;
         self.warmup_steps = s.warmup_steps;
+        self.validation_starts = s.validation_starts;
+        self.validation_seed = s.validation_seed;
+        self.randomize_model = s.randomize_model;
     }
 
     fn validate(&self) -> Result<(), TrainError> {
@@ -467,7 +487,7 @@ impl Algorithm for Ppo {
     }
 
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
-        let mut flight = Flight::start(&self.cfg.shared(), &mut self.rng)?;
+        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let norm = self.norm.clone();
         let sigma = self.sigma();
         let outcome = loop {

@@ -54,9 +54,7 @@ use crate::common::evaluate::Actor;
 use crate::common::memory::{Memory, Stored};
 use crate::common::net::{Adam, AdamSettings, Mlp, Tape};
 use crate::common::standardize::Standardizer;
-use crate::common::{
-    truncated_normal, AlgoConfig, Algorithm, Counters, EpisodeSummary, TrainError,
-};
+use crate::common::{truncated_normal, Algorithm, Counters, EpisodeSummary, TrainError};
 use glider_core::{Outcome, N_FEATURES};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -450,7 +448,7 @@ impl Algorithm for Racer {
     /// Flies one training episode from a random start, with gradient steps
     /// interleaved (once training has started), and stores it.
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
-        let mut flight = Flight::start(&self.cfg.shared(), &mut self.rng)?;
+        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let mut st = StoredEpisode {
             obs: Vec::new(),
             action: Vec::new(),

@@ -8,7 +8,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use trainer::algos::{config_from_table, take_algo};
 use trainer::common::checkpoint::peek_algorithm;
-use trainer::common::run::{Fresh, Progress, Resume, Run, Trained};
+use trainer::common::run::{Fresh, Progress, Resume, Run, Trained, TEST_FLIGHTS};
 use trainer::common::{AlgoConfig, AlgoName, Algorithm};
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 
@@ -51,19 +51,25 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model"])]
     pub resume: Option<PathBuf>,
-    /// Deterministic evaluation from the origin every this many episodes
-    /// (one flight costs ≈ 5 ms, an episode of training ≈ 190 ms: evaluating
-    /// every episode costs ≈ 3–5% and gives `--keep-best` every network to
-    /// choose from).
-    #[arg(long, default_value_t = 1)]
+    /// Deterministic evaluation every this many episodes: the flight from
+    /// the origin and the config's validation set (`validation_starts`,
+    /// default 32). One flight costs ≈ 5 ms, an episode of training
+    /// ≈ 190 ms: 33 flights every 10 episodes cost ≈ 9%.
+    #[arg(long, default_value_t = 10)]
     pub eval_every: u64,
-    /// Export the best periodic evaluation (lands within 0.1 and 1°, then
-    /// least T or E; else the landing nearest that tolerance, measured as
-    /// max(|x_T − 100|/0.1, |θ_T − 45°|/1°)) instead of the last network.
+    /// Export the best periodic evaluation instead of the last network:
+    /// most validation flights within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5°,
+    /// then the origin flight within 0.1 and 1°, then least mean T or E of
+    /// those validation flights (docs/training.md).
     #[arg(long)]
     pub keep_best: bool,
+    /// σ of the log-normal noise on each parameter of Ψ = {A, B, μ, ν,
+    /// C_T, C_R}, drawn for every training episode (as `glider robustness
+    /// --sigma`); 0 or absent: the nominal model [config default: 0].
+    #[arg(long, allow_negative_numbers = true, value_name = "SIGMA")]
+    pub randomize_model: Option<f64>,
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
@@ -160,6 +166,9 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     if let Some(t) = a.threads {
         s.threads = t;
     }
+    if let Some(sigma) = a.randomize_model {
+        s.randomize_model = sigma;
+    }
     cfg.set_shared(s);
     let run = Run::<A>::fresh(
         cfg,
@@ -219,7 +228,8 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
     let f = &t.eval_f64;
     writeln!(
         std::io::stdout(),
-        "{}: {} x_T = {:.4}, θ_T = {:.2}°, T = {:.2}, E = {:.3} (episode {}, {:.0} s)",
+        "{}: {} x_T = {:.4}, θ_T = {:.2}°, T = {:.2}, E = {:.3} (episode {}, {} env steps, {:.0} s); \
+         validation {}/{} within 1 and 5°; test set ({} flights) {:.1}% within 1, {:.1}% within 1 and 5°",
         t.out.display(),
         f.outcome,
         f.x_t,
@@ -227,7 +237,13 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
         f.t,
         f.e,
         t.selected_episode,
-        t.wall_s
+        t.env_steps,
+        t.wall_s,
+        t.validation.within_1_5deg,
+        t.validation.flights,
+        TEST_FLIGHTS,
+        100.0 * t.test.summary.x_within_1,
+        100.0 * t.test.summary.both_1_and_5deg
     )?;
     Ok(())
 }

@@ -126,9 +126,67 @@ pub struct EvalRow {
     /// Energy.
     #[serde(rename = "E", serialize_with = "display")]
     pub e: f64,
+    /// Validation flights flown ([`crate::validation`]; 0 in logs from
+    /// before the validation set).
+    #[serde(default)]
+    pub val_flights: u32,
+    /// Validation flights landed.
+    #[serde(default)]
+    pub val_landed: u32,
+    /// Validation flights within |x_T − 100| ≤ 1.
+    #[serde(default)]
+    pub val_within_1: u32,
+    /// Validation flights within 1 and 5°.
+    #[serde(default)]
+    pub val_within_1_5deg: u32,
+    /// Validation flights within 0.1 and 1°.
+    #[serde(default, rename = "val_within_0.1_1deg")]
+    pub val_within_0_1_1deg: u32,
+    /// Mean T of the validation flights within 1 and 5° (NaN if none).
+    #[serde(default = "nan", rename = "val_mean_T", serialize_with = "display")]
+    pub val_mean_t: f64,
+    /// Mean E of the validation flights within 1 and 5° (NaN if none).
+    #[serde(default = "nan", rename = "val_mean_E", serialize_with = "display")]
+    pub val_mean_e: f64,
+    /// Mean validation error ([`crate::validation::ValidationSummary::mean_err`]).
+    #[serde(default, serialize_with = "display")]
+    pub val_mean_err: f64,
+}
+
+fn nan() -> f64 {
+    f64::NAN
 }
 
 impl EvalRow {
+    /// The row of an evaluation: the origin flight `f` and the validation
+    /// summary `val`, after episode `s`, at `wall_s`.
+    pub fn of(
+        s: &crate::common::EpisodeSummary,
+        wall_s: f64,
+        f: &crate::eval::Flight,
+        val: &crate::validation::ValidationSummary,
+    ) -> Self {
+        Self {
+            episode: s.episode,
+            env_steps: s.env_steps,
+            grad_steps: s.grad_steps,
+            wall_s,
+            outcome: f.outcome.clone(),
+            x_t: f.x_t,
+            theta_t_deg: f.theta_t_deg,
+            t: f.t,
+            e: f.e,
+            val_flights: val.flights,
+            val_landed: val.landed,
+            val_within_1: val.within_1,
+            val_within_1_5deg: val.within_1_5deg,
+            val_within_0_1_1deg: val.within_0_1_1deg,
+            val_mean_t: val.mean_t,
+            val_mean_e: val.mean_e,
+            val_mean_err: val.mean_err,
+        }
+    }
+
     /// Whether it landed within `dx` of x_G and `dtheta_deg` of θ_G.
     pub fn lands_within(&self, dx: f64, dtheta_deg: f64) -> bool {
         self.outcome == glider_core::Outcome::Landed.name()
@@ -140,6 +198,9 @@ impl EvalRow {
 pub trait Row: Serialize + DeserializeOwned {
     /// The header, the field names joined by commas.
     const HEADER: &'static str;
+    /// Older headers the reader accepts (the missing fields take their
+    /// defaults).
+    const LEGACY: &'static [&'static str] = &[];
     /// The episode the row belongs to (the first field).
     fn episode(&self) -> u64;
 }
@@ -152,7 +213,12 @@ impl Row for EpisodeRow {
 }
 
 impl Row for EvalRow {
-    const HEADER: &'static str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E";
+    const HEADER: &'static str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,\
+        val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,\
+        val_mean_E,val_mean_err";
+    /// Before the validation set (issue 12).
+    const LEGACY: &'static [&'static str] =
+        &["episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E"];
     fn episode(&self) -> u64 {
         self.episode
     }
@@ -263,7 +329,8 @@ pub fn read<R: Row>(path: &Path) -> Result<Vec<R>, LogError> {
         source,
     };
     let header = rdr.headers().map_err(csv_err)?;
-    if header.iter().collect::<Vec<_>>().join(",") != R::HEADER {
+    let found = header.iter().collect::<Vec<_>>().join(",");
+    if found != R::HEADER && !R::LEGACY.contains(&found.as_str()) {
         return Err(LogError::Header {
             path: path.to_path_buf(),
             header: R::HEADER.into(),
@@ -291,6 +358,14 @@ mod tests {
             theta_t_deg: 1e-7,
             t: 120.0,
             e: 0.5,
+            val_flights: 2,
+            val_landed: 2,
+            val_within_1: 1,
+            val_within_1_5deg: 1,
+            val_within_0_1_1deg: 0,
+            val_mean_t: 121.5,
+            val_mean_e: f64::NAN,
+            val_mean_err: 0.25,
         };
         let mut log = Log::<EvalRow>::open(&p, None).unwrap();
         for e in 1..=4 {
@@ -300,7 +375,9 @@ mod tests {
         let text = std::fs::read_to_string(&p).unwrap();
         // The format-string layout: `{}` numbers, one decimal for wall_s.
         assert!(
-            text.contains("\n2,20,3,1.3,landed,100.05,0.0000001,120,0.5\n"),
+            text.contains(
+                "\n2,20,3,1.3,landed,100.05,0.0000001,120,0.5,2,2,1,1,0,121.5,NaN,0.25\n"
+            ),
             "{text}"
         );
         let back = read::<EvalRow>(&p).unwrap();
@@ -314,6 +391,10 @@ mod tests {
             kept.iter().map(|r| r.episode).collect::<Vec<_>>(),
             [1, 2, 3]
         );
+        // A log from before the validation set still reads.
+        std::fs::write(&p, "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n1,2,3,4.0,landed,100,45,120,1\n").unwrap();
+        let old = read::<EvalRow>(&p).unwrap();
+        assert_eq!((old[0].val_flights, old[0].val_mean_t.is_nan()), (0, true));
         // Another header is refused.
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
         assert!(matches!(

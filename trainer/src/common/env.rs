@@ -4,7 +4,7 @@
 //! ([`policy_runtime::squash`]), and the reward of each step. The action
 //! noise is the algorithm's; it draws from the run's one generator.
 
-use crate::common::{EpisodeSummary, Shared, TrainError};
+use crate::common::{AlgoConfig, EpisodeSummary, TrainError};
 use glider_core::{training_start, wrap_angle, Episode, Outcome, Params, TaskConfig, N_FEATURES};
 use rand::Rng;
 
@@ -25,14 +25,21 @@ pub struct Step {
 }
 
 impl Flight {
-    /// A flight from a random start: four uniform numbers from `rng`.
+    /// Episode `episode` (0-based) of a run with `cfg`, from a random start:
+    /// four uniform numbers from `rng`. The body is the nominal one, or this
+    /// episode's randomised one ([`crate::randomize::episode_body`], which
+    /// draws nothing from `rng`).
     ///
     /// # Errors
     /// [`TrainError::Param`] for an invalid body, [`TrainError::Episode`] for
     /// a refused start.
-    pub fn start<G: Rng>(shared: &Shared, rng: &mut G) -> Result<Self, TrainError> {
-        let params: Params<f64> = shared.body()?;
-        let task: TaskConfig<f64> = shared.task();
+    pub fn start<C: AlgoConfig, G: Rng>(
+        cfg: &C,
+        episode: u64,
+        rng: &mut G,
+    ) -> Result<Self, TrainError> {
+        let params: Params<f64> = crate::randomize::episode_body(cfg, episode)?;
+        let task: TaskConfig<f64> = cfg.shared().task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
         let ep = Episode::new(params, task, training_start(u)).map_err(TrainError::Episode)?;
         Ok(Self { ep, ret: 0.0 })

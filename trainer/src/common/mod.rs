@@ -97,6 +97,12 @@ pub struct Shared {
     pub checkpoint_every: u64,
     /// Environment steps before the first gradient step.
     pub warmup_steps: usize,
+    /// Starts in the validation set of the evaluations ([`crate::validation`]).
+    pub validation_starts: usize,
+    /// Seed of the validation set.
+    pub validation_seed: u64,
+    /// σ of the per-episode log-normal factors on Ψ ([`crate::randomize`]).
+    pub randomize_model: f64,
 }
 
 impl Shared {
@@ -151,6 +157,29 @@ impl Shared {
             return bad(format!(
                 "hidden = {:?} gives {params} network parameters, more than {MAX_NETWORK_PARAMS}",
                 self.hidden
+            ));
+        }
+        if !(self.randomize_model.is_finite() && (0.0..=10.0).contains(&self.randomize_model)) {
+            return bad(format!(
+                "randomize_model (--randomize-model) must be in [0, 10], got {}",
+                self.randomize_model
+            ));
+        }
+        if self.validation_starts > crate::validation::MAX_VALIDATION_STARTS {
+            return bad(format!(
+                "validation_starts must be at most {}, got {}",
+                crate::validation::MAX_VALIDATION_STARTS,
+                self.validation_starts
+            ));
+        }
+        if self.validation_seed == self.seed || self.validation_seed == crate::validation::TEST_SEED
+        {
+            return bad(format!(
+                "validation_seed ({}) must differ from the training seed ({}) and from the \
+                 test-set seed {} of `glider robustness --starts train`",
+                self.validation_seed,
+                self.seed,
+                crate::validation::TEST_SEED
             ));
         }
         if self.threads == 0 || self.threads > 64 || self.threads > batch_size {

@@ -6,11 +6,15 @@
 //! thin layer over [`Run`].
 
 use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
-use crate::common::evaluate::{actor_spec, encode_spec, evaluate};
+use crate::common::evaluate::{actor_spec, encode_spec, metadata, ActorNet};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
-use glider_core::{Objective, Outcome, THETA_GOAL_DEG, THETA_TOLERANCE_DEG, X_GOAL, X_TOLERANCE};
+use crate::robustness::report::{summarise, ConditionSummary};
+use crate::validation::{
+    fly_set_with, score, validation_set, Score, ValidationStart, ValidationSummary, TEST_SEED,
+};
+use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -74,6 +78,9 @@ pub enum RunError {
     /// A config that does not serialise.
     #[error("config")]
     Toml(#[source] toml::ser::Error),
+    /// The test-set flights of the exported policy.
+    #[error("test-set flights")]
+    Test(#[source] crate::robustness::RobustnessError),
 }
 
 /// What a run directory remembers besides the checkpoint (`run.json`).
@@ -93,38 +100,68 @@ pub struct RunInfo {
     pub best: Option<Best>,
 }
 
+/// Flights of the test set flown for the JSON report (the flights of
+/// `glider robustness --starts train --sigma 0 --flights 1000`).
+pub const TEST_FLIGHTS: u64 = 1000;
+
 /// The best periodic evaluation of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Best {
     /// The episode after which it was taken.
     pub episode: u64,
-    /// Its [`score`].
-    pub score: (u8, f64),
+    /// Its [`score`](crate::validation::score).
+    pub score: Score,
     /// The flight.
     pub flight: Flight,
 }
 
-/// Lower is better: (0, cost) for a landing within the paper's tolerance
-/// (0.1 and 1°), else (1, distance to that tolerance: max(|x_T − x_G|/0.1,
-/// |θ_T − θ_G|/1°)), so a landing at the target with a wrong perch angle
-/// does not beat one a little off with the right angle; (2, ∞) for no
-/// landing.
-pub fn score(f: &Flight, objective: Objective) -> (u8, f64) {
-    if f.within(X_TOLERANCE, THETA_TOLERANCE_DEG) {
-        (
-            0,
-            match objective {
-                Objective::Time => f.t,
-                Objective::Energy => f.e,
-            },
-        )
-    } else if f.outcome == Outcome::Landed.name() {
-        let dx = (f.x_t - X_GOAL).abs() / X_TOLERANCE;
-        let dth = (f.theta_t_deg - THETA_GOAL_DEG).abs() / THETA_TOLERANCE_DEG;
-        (1, dx.max(dth))
-    } else {
-        (2, f64::INFINITY)
-    }
+/// The origin flight and the validation flights of `algo`'s current
+/// network, flown through the runtime's forward pass on the actor directly.
+///
+/// # Errors
+/// [`EvalError`].
+pub fn evaluate<A: Algorithm>(
+    algo: &A,
+    precision: Precision,
+    set: &[ValidationStart],
+) -> Result<(Flight, ValidationSummary), EvalError> {
+    let actor = algo.actor().ok_or(EvalError::Untrained)?;
+    let mut net = ActorNet::new(&actor)?;
+    let md = metadata(algo);
+    let origin = crate::eval::fly_with(&mut |s| net.torque(s), &md, 0.0, 0.0, precision)?;
+    let val = ValidationSummary::of(&fly_set_with(&mut |s| net.torque(s), &md, set, precision)?);
+    Ok((origin, val))
+}
+
+/// The test set's figures of the policy in `bytes`: the flights of
+/// `glider robustness --starts train --sigma 0 --flights 1000` (seed
+/// [`TEST_SEED`]), disjoint from the validation set.
+///
+/// # Errors
+/// A policy that cannot be flown.
+pub fn test_figures(bytes: &[u8]) -> Result<TestReport, RunError> {
+    use crate::robustness::{run, Condition, StartSet, Study};
+    let study = Study {
+        conditions: vec![Condition::model_noise(0.0)],
+        flights: TEST_FLIGHTS,
+        starts: StartSet::Train,
+        seed: TEST_SEED,
+        precision: Precision::F64,
+    };
+    let r = run(bytes, &study, &|| {}).map_err(RunError::Test)?;
+    Ok(TestReport {
+        seed: TEST_SEED,
+        summary: summarise(0, &study.conditions[0], &r.flights),
+    })
+}
+
+/// The test-set part of the JSON report.
+#[derive(Debug, Serialize)]
+pub struct TestReport {
+    /// The seed of `glider robustness` whose starts were flown.
+    pub seed: u64,
+    /// What the flights did.
+    pub summary: ConditionSummary,
 }
 
 /// How a fresh run is set up (besides the algorithm's config).
@@ -175,20 +212,26 @@ pub struct Progress {
     pub mean_dtheta: f64,
     /// The algorithm's status ([`Algorithm::status`]).
     pub status: String,
+    /// The best evaluation so far: (episode, validation flights within 1
+    /// and 5°, validation flights).
+    pub best: Option<(u64, u32, u32)>,
 }
 
 impl Progress {
     /// The progress line.
     pub fn message(&self) -> String {
+        let best = self.best.map_or(String::new(), |(e, k, n)| {
+            format!(" | best: ep {e}, {k}/{n} val within 1 and 5°")
+        });
         format!(
-            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | {}",
+            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | {}{best}",
             self.episode, self.rate, self.mean_dx, self.mean_dtheta, self.status
         )
     }
 }
 
 /// What a finished run exported.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Trained {
     /// The policy file written.
     pub out: PathBuf,
@@ -198,6 +241,12 @@ pub struct Trained {
     pub eval_f32: Flight,
     /// The episode whose network was exported.
     pub selected_episode: u64,
+    /// Its environment steps.
+    pub env_steps: u64,
+    /// Its validation flights (f64 body).
+    pub validation: ValidationSummary,
+    /// Its test-set flights.
+    pub test: TestReport,
     /// Wall-clock seconds, across resumes.
     pub wall_s: f64,
 }
@@ -364,6 +413,7 @@ impl<A: Algorithm> Run<A> {
         let mut evals_csv = Log::<EvalRow>::open(&dir.join("evals.csv"), keep)?;
         let ckpt = dir.join("checkpoint.bin");
         let shared = algo.config().shared();
+        let vset = validation_set(algo.config());
         let start = Instant::now();
         let wall0 = info.wall_s;
         let steps0 = algo.counters().env_steps;
@@ -405,7 +455,7 @@ impl<A: Algorithm> Run<A> {
             episodes_csv.write(&EpisodeRow::of(&s))?;
             if s.outcome == Outcome::Landed {
                 landings.push_back((
-                    (s.x_t - X_GOAL).abs(),
+                    (s.x_t - glider_core::X_GOAL).abs(),
                     (s.theta_t.to_degrees() - THETA_GOAL_DEG).abs(),
                 ));
                 if landings.len() > 100 {
@@ -413,20 +463,10 @@ impl<A: Algorithm> Run<A> {
                 }
             }
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
-                let f = evaluate(&algo, Precision::F64)?;
+                let (f, val) = evaluate(&algo, Precision::F64, &vset)?;
                 let wall = wall0 + start.elapsed().as_secs_f64();
-                evals_csv.write(&EvalRow {
-                    episode: s.episode,
-                    env_steps: s.env_steps,
-                    grad_steps: s.grad_steps,
-                    wall_s: wall,
-                    outcome: f.outcome.clone(),
-                    x_t: f.x_t,
-                    theta_t_deg: f.theta_t_deg,
-                    t: f.t,
-                    e: f.e,
-                })?;
-                let sc = score(&f, shared.objective);
+                evals_csv.write(&EvalRow::of(&s, wall, &f, &val))?;
+                let sc = score(&f, &val, shared.objective == Objective::Energy);
                 if info.best.as_ref().map_or(true, |b| sc < b.score) {
                     if info.keep_best {
                         algo.save(&dir.join("best.bin"))?;
@@ -452,13 +492,17 @@ impl<A: Algorithm> Run<A> {
                 mean_dx: dx / n,
                 mean_dtheta: dth / n,
                 status: algo.status(),
+                best: info.best.as_ref().map(|b| {
+                    let n = vset.len() as u32;
+                    (b.episode, n - b.score.misses.min(n), n)
+                }),
             });
             if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
                 save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
             }
         }
         save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
-        export(algo, &dir, &info, &name)
+        export(algo, &dir, &info, &name, &vset)
     }
 }
 
@@ -475,6 +519,10 @@ struct Report<'a, C> {
     selected_episode: u64,
     eval_f64: &'a Flight,
     eval_f32: &'a Flight,
+    /// The exported network on the validation set (f64 body).
+    validation: ValidationSummary,
+    /// The exported network on the test set.
+    test: &'a TestReport,
 }
 
 /// Writes the policy file of the last network (or, with keep-best, of the
@@ -484,6 +532,7 @@ fn export<A: Algorithm>(
     dir: &Path,
     info: &RunInfo,
     name: &str,
+    vset: &[ValidationStart],
 ) -> Result<Trained, RunError> {
     let (exported, selected) = match (&info.best, info.keep_best) {
         (Some(b), true) => (A::load(&dir.join("best.bin"))?, b.episode),
@@ -492,10 +541,11 @@ fn export<A: Algorithm>(
             (last, e)
         }
     };
-    let eval_f64 = evaluate(&exported, Precision::F64)?;
-    let eval_f32 = evaluate(&exported, Precision::F32)?;
+    let (eval_f64, validation) = evaluate(&exported, Precision::F64, vset)?;
+    let (eval_f32, _) = evaluate(&exported, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
+    let test = test_figures(bytes.as_bytes())?;
     let write_err = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RunError::Write { path, source }
@@ -516,6 +566,8 @@ fn export<A: Algorithm>(
         selected_episode: selected,
         eval_f64: &eval_f64,
         eval_f32: &eval_f32,
+        validation,
+        test: &test,
     };
     write_json(&info.out.with_extension("json"), &report)?;
     Ok(Trained {
@@ -523,47 +575,9 @@ fn export<A: Algorithm>(
         eval_f64,
         eval_f32,
         selected_episode: selected,
+        env_steps: c.env_steps,
+        validation,
+        test,
         wall_s: info.wall_s,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn flight(outcome: &str, x_t: f64, theta_t_deg: f64, t: f64, e: f64) -> Flight {
-        Flight {
-            outcome: outcome.into(),
-            x_t,
-            theta_t_deg,
-            t,
-            e,
-            steps: 0,
-            precision: Precision::F64,
-            x0: 0.0,
-            theta0: 0.0,
-            rows: Vec::new(),
-        }
-    }
-
-    #[test]
-    fn keep_best_ranking() {
-        let (time, energy) = (Objective::Time, Objective::Energy);
-        let at_figure = flight("landed", 100.05, 45.5, 130.0, 9.0);
-        let faster = flight("landed", 99.95, 44.5, 125.0, 12.0);
-        let wrong_angle = flight("landed", 100.001, 103.0, 110.0, 2.0);
-        let near = flight("landed", 100.3, 46.0, 140.0, 2.0);
-        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
-        // Within tolerance: least T (time) or E (energy).
-        assert!(score(&faster, time) < score(&at_figure, time));
-        assert!(score(&at_figure, energy) < score(&faster, energy));
-        // Any landing within tolerance beats every other flight.
-        assert!(score(&at_figure, time) < score(&wrong_angle, time));
-        // Outside it, distance to the tolerance in units of it: 3 (x off by
-        // 0.3) beats 58 (perch 58° off), whatever the cost.
-        let (tier, d) = score(&near, time);
-        assert!(tier == 1 && (d - 3.0).abs() < 1e-9, "{d}");
-        assert!(score(&near, time) < score(&wrong_angle, time));
-        assert!(score(&wrong_angle, energy) < score(&oob, energy));
-    }
 }

@@ -79,6 +79,17 @@ pub struct Config {
     pub sigma_anneal_halflife: f64,
     /// The lowest σ cap.
     pub sigma_final: f64,
+    /// Starts in the validation set on which every evaluation scores the
+    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]; 32, 0:
+    /// the origin flight alone).
+    pub validation_starts: usize,
+    /// Seed of the validation set (2,000,003; not the training seed nor
+    /// [`crate::validation::TEST_SEED`]).
+    pub validation_seed: u64,
+    /// σ of the log-normal factor on each parameter of Ψ drawn for every
+    /// training episode (`--randomize-model`; [`crate::randomize`]); also the
+    /// validation flights' model (0: the nominal model).
+    pub randomize_model: f64,
 }
 
 impl Default for Config {
@@ -113,6 +124,9 @@ impl Default for Config {
             sigma_anneal_from: 0.6,
             sigma_anneal_halflife: 2e5,
             sigma_final: 0.1,
+            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
+            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            randomize_model: 0.0,
         }
     }
 }
@@ -148,6 +162,27 @@ impl Config {
             .unwrap_or_else(|| Self::default_gamma(self.objective))
     }
 
+    /// Refuses settings that make no sense ([`AlgoConfig::validate`]).
+    ///
+    /// # Errors
+    /// [`TrainError::InvalidConfig`] and the other config errors.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        <Self as AlgoConfig>::validate(self)
+    }
+
+    /// The nominal body's parameters ([`Shared::body`]).
+    ///
+    /// # Errors
+    /// [`TrainError::Param`] for an invalid β or ρ*.
+    pub fn body(&self) -> Result<glider_core::Params<f64>, TrainError> {
+        self.shared().body()
+    }
+
+    /// The task ([`Shared::task`]).
+    pub fn task(&self) -> glider_core::TaskConfig<f64> {
+        self.shared().task()
+    }
+
     /// Layer widths of the network: 7 features in, (V, l, m) out.
     pub fn layer_sizes(&self) -> Vec<usize> {
         self.shared().layer_sizes(N_OUTPUTS)
@@ -166,6 +201,9 @@ impl AlgoConfig for Config {
             threads: self.threads,
             checkpoint_every: self.checkpoint_every,
             warmup_steps: self.warmup_steps,
+            validation_starts: self.validation_starts,
+            validation_seed: self.validation_seed,
+            randomize_model: self.randomize_model,
         }
     }
 
@@ -179,6 +217,9 @@ impl AlgoConfig for Config {
         self.threads = s.threads;
         self.checkpoint_every = s.checkpoint_every;
         self.warmup_steps = s.warmup_steps;
+        self.validation_starts = s.validation_starts;
+        self.validation_seed = s.validation_seed;
+        self.randomize_model = s.randomize_model;
     }
 
     fn resolve(&mut self) {
