@@ -42,6 +42,8 @@ fn spec(objective: Objective, substeps: u32) -> OcSpec {
         tol: 1e-10,
         progress_every: 0,
         exact_hessian: true,
+        continuation: None,
+        guess_is_solution: false,
         target: None,
     }
 }
@@ -334,4 +336,33 @@ fn bad_input_gives_one_error_line_and_exit_2() {
         ],
         "no feasible landing found",
     );
+}
+
+/// θ_T continuation from a converged solution: from the passive fall (τ ≡ 0,
+/// which lands at x = 0, θ = 0) to the landing of the constant torque 0.05
+/// (θ_T ≈ 26°) in steps of 10°: every step converges, the landing is at the goal
+/// and costs no more than that constant torque does.
+#[test]
+fn continuation_from_a_solution_reaches_another_landing_angle() {
+    let params = Params::new(0.1, 200.0).unwrap();
+    let substeps = 10;
+    let (passive, _) = constant_torque_flight(&params, 0.0, 0.5, substeps, 500.0).unwrap();
+    let (torqued, x_land) = constant_torque_flight(&params, 0.05, 0.5, substeps, 500.0).unwrap();
+    let goal = torqued.final_theta();
+    let e_const = 0.05 * 0.05 * torqued.duration();
+    let mut s = spec(Objective::Energy, substeps);
+    s.target = Some((x_land, goal));
+    s.continuation = Some(10f64.to_radians());
+    s.guess_is_solution = true;
+    assert!(
+        goal > 2.0 * 10f64.to_radians(),
+        "θ_T = {goal}: more than two steps"
+    );
+    let (sol, _) = solve(&s, &passive).expect("the continuation converges");
+    assert!(sol.scaled_solves >= 3, "{} solves", sol.scaled_solves);
+    assert!(sol.status.solved(), "{}", sol.status.name());
+    assert!(sol.max_defect < 1e-8, "defect {}", sol.max_defect);
+    let last = sol.shooting.state(&sol.x, sol.shooting.intervals());
+    assert!((last.theta - goal).abs() < 1e-8 && (last.x - x_land).abs() < 1e-8);
+    assert!(sol.e <= e_const + 1e-9, "E = {} vs {e_const}", sol.e);
 }

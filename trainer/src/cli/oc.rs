@@ -31,8 +31,9 @@ pub struct OcArgs {
     /// Starts per N (the guess, then the guess with torques perturbed by U(−0.3, 0.3)).
     #[arg(long, default_value_t = 1)]
     pub starts: usize,
-    /// Initial guess: the flight of this policy file (default: the --compare
-    /// policy, else the constant torque that lands nearest to x = 100).
+    /// Initial guess: the flight of this policy file, or an earlier solution's
+    /// trajectory.csv (default: the --compare policy, else the constant torque
+    /// that lands nearest to x = 100).
     #[arg(long)]
     pub guess: Option<PathBuf>,
     /// Draw the OC flight next to this policy's (DIR/compare.svg) and print both T and E.
@@ -41,6 +42,12 @@ pub struct OcArgs {
     /// RK4 substeps per interval (the simulator's default: 100).
     #[arg(long, default_value_t = glider_core::DEFAULT_SUBSTEPS)]
     pub substeps: u32,
+    /// θ_T continuation from a converged solution (`--turns auto` walking on
+    /// from the best N so far, or a trajectory.csv --guess): reach θ_T in steps
+    /// of at most this many degrees, each solve warm-started from the last
+    /// (0: straight to θ_T).
+    #[arg(long, default_value_t = 90.0, allow_negative_numbers = true)]
+    pub continuation: f64,
     /// IPOPT iteration limit per solve.
     #[arg(long, default_value_t = 1000)]
     pub max_iter: i32,
@@ -182,6 +189,13 @@ mod with_ipopt {
         let params = Params::new(a.beta, a.rho)?;
         let compare = a.compare.as_deref().map(policy_flight).transpose()?;
         let guess = match (&a.guess, &compare) {
+            (Some(p), _) if p.extension().is_some_and(|e| e == "csv") => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
+                Some(Reference::from_trajectory_csv(&text).with_context(|| {
+                    format!("{}: not a `glider oc` trajectory.csv", p.display())
+                })?)
+            }
             (Some(p), _) => Reference::from_rows(&policy_flight(p)?.rows),
             (None, Some(f)) => Reference::from_rows(&f.rows),
             (None, None) => {
@@ -213,6 +227,11 @@ mod with_ipopt {
             tol: a.tol,
             progress_every: 10,
             exact_hessian: !a.lbfgs,
+            continuation: (a.continuation != 0.0).then(|| a.continuation.to_radians()),
+            guess_is_solution: a
+                .guess
+                .as_ref()
+                .is_some_and(|p| p.extension().is_some_and(|e| e == "csv")),
             target: None,
         };
         let (sol, log) = solve(&spec, &guess)?;

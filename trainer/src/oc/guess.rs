@@ -38,6 +38,33 @@ impl Reference {
         })
     }
 
+    /// From the text of an earlier solution's `trajectory.csv` (header
+    /// `t,x,y,theta,u,v,w,tau,node`): its shooting nodes (rows with node = 1;
+    /// every row when there is no `node` column).
+    pub fn from_trajectory_csv(text: &str) -> Option<Self> {
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next()?.trim().split(',').collect();
+        if header.get(..8)? != ["t", "x", "y", "theta", "u", "v", "w", "tau"] {
+            return None;
+        }
+        let node = header.iter().position(|h| *h == "node");
+        let mut rows = Vec::new();
+        for l in lines.filter(|l| !l.trim().is_empty()) {
+            let r: Vec<f64> = l
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .ok()?;
+            if r.len() < header.len() {
+                return None;
+            }
+            if node.map_or(true, |i| r[i] == 1.0) {
+                rows.push(r);
+            }
+        }
+        Self::from_rows(&rows)
+    }
+
     /// Landing time of the reference.
     pub fn duration(&self) -> f64 {
         *self.t.last().unwrap_or(&0.0)

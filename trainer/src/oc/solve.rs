@@ -16,8 +16,9 @@ use std::time::Instant;
 /// 5e-9 of the 100-substep flight on a passive glide, 5e-4 on a tumbling one).
 const COARSE_SUBSTEPS: u32 = 10;
 
-/// With `turns: None`, how many N beyond the guess's N ± 1 may be tried.
-const AUTO_EXTRA_TURNS: usize = 4;
+/// With `turns: None`, how many N the turn-count continuation may try
+/// beyond the first.
+pub const AUTO_EXTRA_TURNS: usize = 6;
 
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
@@ -31,8 +32,8 @@ pub struct OcSpec {
     pub beta: f64,
     /// Density ratio ρ*.
     pub rho: f64,
-    /// Whole turns N in θ_T = π/4 + 2πN; `None`: the guess's N − 1, N, N + 1,
-    /// then on past whichever end is best (at most 4 more N).
+    /// Whole turns N in θ_T = π/4 + 2πN; `None`: the guess's N, then a
+    /// turn-count continuation up and down while it improves (see [`solve`]).
     pub turns: Option<i32>,
     /// Upper bound on T (`None`: free).
     pub t_max: Option<f64>,
@@ -52,6 +53,15 @@ pub struct OcSpec {
     pub progress_every: usize,
     /// Exact Hessian (hyper-dual numbers) instead of IPOPT's L-BFGS.
     pub exact_hessian: bool,
+    /// θ_T continuation of the scaled-grid phase when it starts from a
+    /// converged solution (`--turns auto` walking on from the best N so far,
+    /// or a guess with `guess_is_solution`): from that solution's landing
+    /// angle to θ_T in steps of at most this many radians, each step
+    /// warm-started from the last, a failed step halved (`None`: straight to θ_T).
+    pub continuation: Option<f64>,
+    /// The guess is an earlier solution (its trajectory.csv), so that the
+    /// continuation applies to it too.
+    pub guess_is_solution: bool,
     /// Land at this (x_T, θ_T) instead of (100, π/4 + 2πN) (for checks with
     /// a known answer; `turns` is then only a label).
     pub target: Option<(f64, f64)>,
@@ -84,6 +94,8 @@ pub struct OcSolution {
     pub iterations: usize,
     /// IPOPT iterations of the scaled-grid solve.
     pub scaled_iterations: usize,
+    /// IPOPT solves of the scaled grid (1, or the steps of a θ_T continuation).
+    pub scaled_solves: usize,
     /// T of the scaled-grid solution (torque on a grid of T/M).
     pub scaled_t: f64,
     /// Whole turns N.
@@ -121,6 +133,14 @@ fn validate(spec: &OcSpec) -> Result<Params<f64>, OcError> {
             return Err(OcError::Input(format!(
                 "no feasible number of intervals: --t-max {t} must be finite and above one interval ({})",
                 spec.interval
+            )));
+        }
+    }
+    if let Some(step) = spec.continuation {
+        if !(step.is_finite() && step > 0.0) {
+            return Err(OcError::Input(format!(
+                "--continuation must be a finite number of degrees ≥ 0, got {}",
+                step.to_degrees()
             )));
         }
     }
@@ -184,6 +204,64 @@ fn initial(sh: &Shooting, r: &Reference, p: f64) -> Vec<f64> {
     x
 }
 
+/// IPOPT's iteration limit for one warm-started step of a θ_T continuation
+/// (a step that converges takes tens of iterations; one that wanders is cut
+/// short and halved).
+const STEP_MAX_ITER: i32 = 300;
+
+/// θ_T continuation on the scaled grid `a` from `x` (a converged solution
+/// resampled, landing at `from`) to `a.theta_goal`: solve at `from`, then
+/// move the target by at most `step` per solve, each warm-started from the
+/// last converged one; a step that fails is halved (down to `step`/16) and
+/// a step that converges lets the next grow by half again. Returns the
+/// solution at the goal (its iterations summed over every solve) and the
+/// number of solves.
+fn continuation(
+    a: &mut Shooting,
+    mut x: Vec<f64>,
+    from: f64,
+    step: f64,
+    spec: &OcSpec,
+) -> Result<(ipopt::Solution, usize), String> {
+    let goal = a.theta_goal;
+    let label = a.label.clone();
+    let (mut at, mut h) = (from, 0.0);
+    let (mut iterations, mut solves) = (0, 0);
+    loop {
+        let g = if (goal - at).abs() <= h * (1.0 + 1e-9) {
+            goal
+        } else {
+            at + h * (goal - at).signum()
+        };
+        a.theta_goal = g;
+        a.label = format!("{label}, θ_T → {:.1}°", g.to_degrees());
+        let limit = spec.max_iter.min(STEP_MAX_ITER);
+        let s = run(a, &x, spec, limit);
+        iterations += s.iterations;
+        solves += 1;
+        if s.status.solved() {
+            x.clone_from(&s.x);
+            at = g;
+            if g == goal {
+                a.label = label;
+                return Ok((ipopt::Solution { iterations, ..s }, solves));
+            }
+            h = if h == 0.0 { step } else { (1.5 * h).min(step) };
+        } else if h == 0.0 || h < step / 16.0 {
+            a.theta_goal = goal;
+            a.label = label;
+            return Err(format!(
+                "{} in the θ_T continuation at {:.1}° (goal {:.1}°, {solves} solves)",
+                s.status.name(),
+                g.to_degrees(),
+                goal.to_degrees()
+            ));
+        } else {
+            h *= 0.5;
+        }
+    }
+}
+
 /// A solution as a reference flight (nodes, cumulative times, torques).
 pub fn reference(sh: &Shooting, x: &[f64]) -> Reference {
     let mut t = vec![0.0];
@@ -203,7 +281,6 @@ fn options(spec: &OcSpec) -> Vec<Opt> {
     vec![
         Opt::Int("print_level", 0),
         Opt::Str("sb", "yes"),
-        Opt::Int("max_iter", spec.max_iter),
         Opt::Num("tol", spec.tol),
         Opt::Num("constr_viol_tol", 1e-10),
         Opt::Num("acceptable_tol", 1e-6),
@@ -213,8 +290,10 @@ fn options(spec: &OcSpec) -> Vec<Opt> {
     ]
 }
 
-fn run(sh: &mut Shooting, x0: &[f64], spec: &OcSpec) -> ipopt::Solution {
-    ipopt::solve(sh, x0, &options(spec)).unwrap_or(ipopt::Solution {
+fn run(sh: &mut Shooting, x0: &[f64], spec: &OcSpec, max_iter: i32) -> ipopt::Solution {
+    let mut opts = options(spec);
+    opts.push(Opt::Int("max_iter", max_iter));
+    ipopt::solve(sh, x0, &opts).unwrap_or(ipopt::Solution {
         x: x0.to_vec(),
         objective: f64::NAN,
         status: Status(-199),
@@ -229,6 +308,7 @@ fn solve_one(
     turns: i32,
     r: &Reference,
     tag: &str,
+    step: Option<f64>,
 ) -> Result<OcSolution, String> {
     let clock = Instant::now();
     let dt = spec.interval;
@@ -239,12 +319,21 @@ fn solve_one(
     a.p_bounds = (dt, t_hi);
     a.substeps = spec.substeps.min(COARSE_SUBSTEPS);
     a.label = format!("{tag} N={turns} scaled grid M={m}, {} substeps", a.substeps);
-    let r = r.with_final_theta(a.theta_goal);
-    let xa0 = initial(&a, &r, t0);
-    let sa = run(&mut a, &xa0, spec);
-    if !sa.status.solved() {
-        return Err(format!("N={turns} {tag}: scaled grid {}", sa.status.name()));
-    }
+    let (sa, steps) = match step {
+        None => {
+            let x0 = initial(&a, &r.with_final_theta(a.theta_goal), t0);
+            let s = run(&mut a, &x0, spec, spec.max_iter);
+            if !s.status.solved() {
+                return Err(format!("N={turns} {tag}: scaled grid {}", s.status.name()));
+            }
+            (s, 1)
+        }
+        Some(step) => {
+            let x0 = initial(&a, r, t0);
+            continuation(&mut a, x0, r.final_theta(), step, spec)
+                .map_err(|e| format!("N={turns} {tag}: scaled grid {e}"))?
+        }
+    };
     let ta = a.total_time(&sa.x);
     let mut rb = reference(&a, &sa.x);
     let mut full = ((ta / dt - 1e-9).ceil() as usize).saturating_sub(1);
@@ -265,7 +354,7 @@ fn solve_one(
         b.label = format!("{tag} N={turns} fixed grid {full}×{dt}+h");
         let h0 = (rb.duration() - full as f64 * dt).clamp(1e-3, upper);
         let xb0 = initial(&b, &rb, h0);
-        let sb = run(&mut b, &xb0, spec);
+        let sb = run(&mut b, &xb0, spec, spec.max_iter);
         iterations += sb.iterations;
         if !sb.status.solved() {
             break;
@@ -296,6 +385,7 @@ fn solve_one(
         status: sb.status,
         iterations,
         scaled_iterations: sa.iterations,
+        scaled_solves: steps,
         scaled_t: ta,
         turns,
         shooting: b,
@@ -307,23 +397,28 @@ fn solve_one(
 /// Solves `spec` from the reference flight `guess` (every N tried, every
 /// start), returning the best solution and one line per (N, start) tried.
 ///
+/// With `turns: None`: N₀ = the guess's N from the guess (or, if no start
+/// converges there, N₀ − 1 and N₀ + 1 from the guess), then a turn-count
+/// continuation from the best of those, up and down: N ± 1 from the
+/// solution at N (θ_T moved in `continuation` steps), on while the
+/// objective improves (down only if up did not), at most
+/// [`AUTO_EXTRA_TURNS`] N in all.
+///
 /// # Errors
 /// Invalid parameters or options, or no converged solve.
 pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String>), OcError> {
     let params = validate(spec)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(spec.seed);
-    let mut best: Option<OcSolution> = None;
     let mut log = Vec::new();
     let mut failures = Vec::new();
-    // Best objective per N tried (infinite where no start converged).
-    let mut tried: Vec<(i32, f64)> = Vec::new();
-    // `from`: the flight to start from (the guess, or the best solution so
-    // far when walking on past the guess's range).
-    let mut try_n = |n: i32, best: &mut Option<OcSolution>, from_best: bool| {
-        let mut value = f64::INFINITY;
-        let from = match (from_best, best.as_ref()) {
-            (true, Some(b)) => reference(&b.shooting, &b.x),
-            _ => guess.clone(),
+    // The best solution at N over its starts, from the flight `from` (the
+    // guess, or a converged solution at a neighbouring N).
+    let mut try_n = |n: i32, from: &Reference, from_solution: bool| -> Option<OcSolution> {
+        let mut best: Option<OcSolution> = None;
+        let step = if from_solution || spec.guess_is_solution {
+            spec.continuation
+        } else {
+            None
         };
         for j in 0..spec.starts {
             let mut r = from.clone();
@@ -333,20 +428,29 @@ pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String
                 }
             }
             let tag = format!("start {}", j + 1);
-            match solve_one(spec, params, n, &r, &tag) {
+            match solve_one(spec, params, n, &r, &tag, step) {
                 Ok(s) => {
                     log.push(format!(
-                        "N={n} {tag}: T = {:.4}, E = {:.4}, {} ({} + {} iterations, {:.1} s)",
+                        "N={n} {tag}{}: T = {:.4}, E = {:.4}, {} ({} + {} iterations{}, {:.1} s)",
+                        if from_solution {
+                            format!(" (from N={}'s solution)", from.turns())
+                        } else {
+                            String::new()
+                        },
                         s.t,
                         s.e,
                         s.status.name(),
                         s.scaled_iterations,
                         s.iterations,
+                        if s.scaled_solves > 1 {
+                            format!(", {} θ_T continuation solves", s.scaled_solves)
+                        } else {
+                            String::new()
+                        },
                         s.wall_s
                     ));
-                    value = value.min(s.value());
                     if best.as_ref().map_or(true, |b| s.value() < b.value()) {
-                        *best = Some(s);
+                        best = Some(s);
                     }
                 }
                 Err(e) => {
@@ -355,31 +459,47 @@ pub fn solve(spec: &OcSpec, guess: &Reference) -> Result<(OcSolution, Vec<String
                 }
             }
         }
-        value
+        best
     };
+    let better =
+        |a: &OcSolution, b: &Option<OcSolution>| b.as_ref().map_or(true, |b| a.value() < b.value());
+    let mut best: Option<OcSolution> = None;
     match spec.turns {
-        Some(n) => {
-            tried.push((n, try_n(n, &mut best, false)));
-        }
+        Some(n) => best = try_n(n, guess, false),
         None => {
-            let g = guess.turns();
-            for n in (g - 1).max(0)..=g + 1 {
-                tried.push((n, try_n(n, &mut best, false)));
+            let g = guess.turns().max(0);
+            let mut first: Vec<OcSolution> = try_n(g, guess, false).into_iter().collect();
+            if first.is_empty() {
+                for n in [g - 1, g + 1].into_iter().filter(|&n| n >= 0) {
+                    first.extend(try_n(n, guess, false));
+                }
             }
-            // Walk on while the best N is at an end of the range tried.
-            for _ in 0..AUTO_EXTRA_TURNS {
-                let (lo, hi) = (tried[0].0, tried[tried.len() - 1].0);
-                let arg = tried
-                    .iter()
-                    .filter(|t| t.1.is_finite())
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map(|t| t.0);
-                match arg {
-                    Some(n) if n == hi => tried.push((hi + 1, try_n(hi + 1, &mut best, true))),
-                    Some(n) if n == lo && lo > 0 => {
-                        tried.insert(0, (lo - 1, try_n(lo - 1, &mut best, true)))
+            for s in first {
+                if better(&s, &best) {
+                    best = Some(s);
+                }
+            }
+            // Turn-count continuation from the best so far: up, then (only
+            // if going up did not improve) down.
+            let mut budget = AUTO_EXTRA_TURNS;
+            let start = best.clone();
+            for dir in [1, -1] {
+                let Some(mut at) = start.clone() else { break };
+                if dir < 0 && best.as_ref().map(|b| b.turns) != Some(at.turns) {
+                    break;
+                }
+                while budget > 0 && at.turns + dir >= 0 {
+                    budget -= 1;
+                    let from = reference(&at.shooting, &at.x);
+                    match try_n(at.turns + dir, &from, true) {
+                        Some(s) if s.value() < at.value() => {
+                            if better(&s, &best) {
+                                best = Some(s.clone());
+                            }
+                            at = s;
+                        }
+                        _ => break,
                     }
-                    _ => break,
                 }
             }
         }
