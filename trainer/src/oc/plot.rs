@@ -32,6 +32,7 @@ pub fn compare_svg(curves: &[Curve], out: &Path, title: &str) -> Result<(), Plot
         path: out.display().to_string(),
         msg: e,
     };
+    crate::plot::render::register_fonts()?;
     let colours = [BLUE, RED, GREEN, MAGENTA];
     let root = SVGBackend::new(out, (900, 900)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| de(e.to_string()))?;
