@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Re-creates results/oc/: the optimal landings of (β, ρ*) = (0.1, 200) next to
 # the committed policies (time; energy with T free, T ≤ 131, T ≤ 137), each
-# with its command, stdout and `/usr/bin/time`-style wall/CPU seconds.
+# with its command, stdout and wall seconds, then the open-loop OC schedules
+# against the policies under Ψ noise (robustness.txt/.csv).
 # Needs IPOPT (apt-get install coinor-libipopt-dev). `scripts/oc-results.sh
 # bounded` re-runs only the two T-bounded energy solves.
 set -euo pipefail
@@ -20,8 +21,13 @@ run() {
 }
 [ "${1:-}" = bounded ] || run results/oc/time oc --objective time --compare policies/time-b0.1-r200.policy --out results/oc/time
 [ "${1:-}" = bounded ] || run results/oc/energy oc --objective energy --compare policies/energy-b0.1-r200.policy --out results/oc/energy
-# Under a T bound `--turns auto` also tries N = 12, which flounders for the
-# full 1000 iterations there; the bounded runs fix N = 11 (N = 10 is worse at
-# T ≤ 131: see results/oc/README.md).
+# The bounded runs fix N = 11 (N = 10 is worse at T ≤ 131, and the T-free
+# optimum's 13 turns do not fit: see results/oc/README.md).
 run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
 run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
+robust() {
+  echo "glider oc --robustness --compare $2 --out $1" > "$1/robustness-command.txt"
+  "$g" oc --robustness --compare "$2" --out "$1" > "$1/robustness.txt"
+}
+[ "${1:-}" = bounded ] || robust results/oc/time policies/time-b0.1-r200.policy
+[ "${1:-}" = bounded ] || robust results/oc/energy policies/energy-b0.1-r200.policy

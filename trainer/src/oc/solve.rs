@@ -20,6 +20,10 @@ const COARSE_SUBSTEPS: u32 = 10;
 /// beyond the first.
 pub const AUTO_EXTRA_TURNS: usize = 6;
 
+/// How far below the ground a substep of the flight may lie (the
+/// constraint tolerance is 1e-10) before the solution is refused.
+const GROUND_TOL: f64 = 1e-8;
+
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
 
@@ -378,6 +382,16 @@ fn solve_one(
         }
     }
     let (b, sb) = best.ok_or_else(|| format!("N={turns} {tag}: fixed grid did not converge"))?;
+    // The ground is constrained at the nodes and midpoints only: a flight
+    // that dips under it between them would touch down early in the
+    // simulator, so it is no solution.
+    let (_, clearance) = super::flight_rows(&b, &sb.x, 1);
+    if clearance < -GROUND_TOL {
+        return Err(format!(
+            "N={turns} {tag}: the flight passes {:.1e} under the ground between the constrained points",
+            -clearance
+        ));
+    }
     Ok(OcSolution {
         max_defect: b.max_defect(&sb.x),
         t: b.total_time(&sb.x),
