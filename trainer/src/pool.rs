@@ -173,35 +173,6 @@ fn worker(shared: &Shared, index: usize) {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_index_runs_once_per_job() {
-        let pool = SpinPool::new(3).expect("threads");
-        let hits: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
-        for _ in 0..1000 {
-            pool.run(&|i| {
-                hits[i].fetch_add(1, Ordering::Relaxed);
-            });
-        }
-        assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 1000));
-    }
-
-    #[test]
-    fn a_panicking_worker_is_reported_and_the_pool_goes_on() {
-        let pool = SpinPool::new(2).expect("threads");
-        let r = catch_unwind(AssertUnwindSafe(|| pool.run(&|i| assert_ne!(i, 1))));
-        assert!(r.is_err());
-        let count = AtomicUsize::new(0);
-        pool.run(&|_| {
-            count.fetch_add(1, Ordering::Relaxed);
-        });
-        assert_eq!(count.load(Ordering::Relaxed), 2);
-    }
-}
-
 /// Runs `work(k, &mut workers[k])` for every worker: on the calling thread
 /// for one worker, else on `pool` (created, or re-created for another
 /// count, on first use and kept). Each worker computes its part of a batch;
@@ -242,4 +213,33 @@ pub fn for_each_worker<W: Send>(
 pub fn chunk(n: usize, parts: usize, k: usize) -> std::ops::Range<usize> {
     let size = n.div_ceil(parts.max(1));
     (k * size).min(n)..((k + 1) * size).min(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_index_runs_once_per_job() {
+        let pool = SpinPool::new(3).expect("threads");
+        let hits: Vec<AtomicUsize> = (0..3).map(|_| AtomicUsize::new(0)).collect();
+        for _ in 0..1000 {
+            pool.run(&|i| {
+                hits[i].fetch_add(1, Ordering::Relaxed);
+            });
+        }
+        assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == 1000));
+    }
+
+    #[test]
+    fn a_panicking_worker_is_reported_and_the_pool_goes_on() {
+        let pool = SpinPool::new(2).expect("threads");
+        let r = catch_unwind(AssertUnwindSafe(|| pool.run(&|i| assert_ne!(i, 1))));
+        assert!(r.is_err());
+        let count = AtomicUsize::new(0);
+        pool.run(&|_| {
+            count.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(count.load(Ordering::Relaxed), 2);
+    }
 }
