@@ -220,3 +220,41 @@ fn study_cli_errors() {
     );
     assert!(learning_curve(&bad.join("missing.csv"), 10).is_err());
 }
+
+#[test]
+fn landings_heat_map_is_drawn_and_refused_without_landings() {
+    let runs = time_runs("landings");
+    let svg = runs[0].parent().unwrap().join("landings.svg");
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--run",
+        s(&runs[1]),
+        "--landings-svg",
+        s(&svg),
+        "--landings-block",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    // One panel per run, x_G marked.
+    assert!(
+        text.contains("<svg") && text.contains("x_G"),
+        "{}",
+        &text[..200.min(text.len())]
+    );
+    assert_eq!(text.matches("seed ").count(), 2, "two panels");
+    let o = glider(&["study", "--run", s(&runs[0]), "--landings-svg", "x.pdf"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--landings-svg",
+        s(&svg),
+        "--landings-block",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
