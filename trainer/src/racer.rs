@@ -147,8 +147,14 @@ pub struct Config {
     /// minutes): T = 118.4, 118.2, 117.3 for seeds 1, 2, 3, T ≤ 121 first
     /// at 974 s, 1,085 s, 944 s; with 2^19 and one core per run it had been
     /// 124.8, 126.0, 124.3.
-    /// The energy task keeps 2^19: its figure is met with it, and a
-    /// smaller memory was not measured there.
+    /// The energy task keeps 2^19 by default. Measured there (issue 12,
+    /// seed 2, the share of the stochastic training landings within
+    /// |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5° per 500 episodes): γ = 1 with
+    /// 2^19 perches almost never (0, 0, 0, 0, 2, 3, 4% up to episode 3,464);
+    /// γ = 0.99 with 2^19 little more (1, 2, 3, 6% up to episode 2,000);
+    /// γ = 0.99 with 2^17 learns it (1, 6, 33, 57, 59, 71, 68, 69%; seed 3:
+    /// 0, 2, 5, 26, 51, 62, 61%): `results/validation/README.md`, whose
+    /// `energy.toml` sets both for the re-trained energy policy.
     pub memory_size: Option<usize>,
     /// Transitions gathered with the initial policy before the first
     /// gradient step; the observation standardisation is taken from them.
@@ -179,8 +185,8 @@ pub struct Config {
     /// γ = 1, now pays early progress more — a push towards fast flights,
     /// while the landing bonus, paid at the last step, keeps its full
     /// weight for the decisions that place the landing. The energy task
-    /// keeps γ = 1: its figure is met with it, and γ < 1 was not measured
-    /// there.
+    /// keeps γ = 1 by default; γ = 0.99 with a 2^17 memory is what made its
+    /// landings perch from other starts ([`Config::memory_size`]).
     pub gamma: Option<f64>,
     /// Retrace λ: the trace is cut by c = λ·min(1, ρ) (1, as FACTS.md's
     /// Retrace, which has no λ). Below 1 the targets lean on the learned V
