@@ -263,12 +263,15 @@ fn check_policy(label: &str, path: &Path, dir: &Path) -> Vec<F64Gap> {
 
 /// Stated tolerance of the f64 flight's landing against the f32 one (the
 /// policy is f32 in both). Worst measured over the committed trained
-/// policies from three starts: |Δx_T| 1.0e-3, |ΔT| 2.5e-3, |Δθ_T| 0.25°,
-/// |ΔE| 3.7e-3; the bounds leave a factor of about 4.
-const TOL_X: f64 = 1e-2;
-const TOL_T: f64 = 1e-2;
+/// policies from three starts: |Δx_T| 9.2e-3, |ΔT| 1.4e-2, |ΔE| 6.1e-2
+/// (all three: policies/time-b0.1-r200.policy of issue 12 from x0 = −5,
+/// θ0 = 0.3, relative 1.1e-4 of T and 1.3e-3 of E), |Δθ_T| 0.17° (the
+/// energy policy from the origin); the bounds leave a factor of about 4.
+/// (Before the re-training of issue 12: 1.0e-3, 2.5e-3, 0.25°, 3.7e-3.)
+const TOL_X: f64 = 4e-2;
+const TOL_T: f64 = 6e-2;
 const TOL_THETA_DEG: f64 = 1.0;
-const TOL_E: f64 = 1.5e-2;
+const TOL_E: f64 = 0.25;
 
 #[test]
 fn f32_flights_equal_glider_eval_bit_for_bit_and_f64_within_tolerance() {
