@@ -19,15 +19,15 @@ run() {
   t1=$(date +%s.%N)
   echo "wall $(echo "$t1 - $t0" | bc) s" >> "$dir/stdout.txt"
 }
-[ "${1:-}" = bounded ] || run results/oc/time oc --objective time --compare policies/time-b0.1-r200.policy --out results/oc/time
-[ "${1:-}" = bounded ] || run results/oc/energy oc --objective energy --compare policies/energy-b0.1-r200.policy --out results/oc/energy
+[ "${1:-}" = bounded ] || run results/oc/time oc --objective time --compare results/oc/policies/time-b0.1-r200.policy --out results/oc/time
+[ "${1:-}" = bounded ] || run results/oc/energy oc --objective energy --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy
 # The bounded runs fix N = 11 (N = 10 is worse at T ≤ 131, and the T-free
 # optimum's 13 turns do not fit: see results/oc/README.md).
-run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
-run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
+run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
+run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
 robust() {
   echo "glider oc --robustness --compare $2 --out $1" > "$1/robustness-command.txt"
   "$g" oc --robustness --compare "$2" --out "$1" > "$1/robustness.txt"
 }
-[ "${1:-}" = bounded ] || robust results/oc/time policies/time-b0.1-r200.policy
-[ "${1:-}" = bounded ] || robust results/oc/energy policies/energy-b0.1-r200.policy
+[ "${1:-}" = bounded ] || robust results/oc/time results/oc/policies/time-b0.1-r200.policy
+[ "${1:-}" = bounded ] || robust results/oc/energy results/oc/policies/energy-b0.1-r200.policy

@@ -97,7 +97,7 @@ pub fn run(a: OcArgs) -> Result<()> {
 mod with_ipopt {
     use super::OcArgs;
     use anyhow::{Context, Result};
-    use glider_core::{wrap_angle, Objective, Params};
+    use glider_core::{wrap_angle, Params};
     use serde::Serialize;
     use std::io::Write as _;
     use std::path::Path;
