@@ -91,7 +91,7 @@ fn fly(ctl: &FlightController<'_>) -> ! {
         Ok(p) => p,
         Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy body: {e}")),
     };
-    let mut task = TaskConfig::<f32>::new(m.objective.into()).with_substeps(m.substeps);
+    let mut task = TaskConfig::<f32>::new(m.objective).with_substeps(m.substeps);
     task.dt = m.dt as f32;
     let mut ep = match Episode::new(params, task, origin_start()) {
         Ok(ep) => ep,
