@@ -98,6 +98,107 @@ pub struct RunSummary {
     pub best: Option<EvalRow>,
     /// Learning curve in blocks of episodes.
     pub curve: Vec<CurvePoint>,
+    /// How the stochastic training landings centre on the goal (paper Fig. 7).
+    pub landings: LandingStats,
+}
+
+/// Episodes in the rolling window of [`LandingStats::to_rolling_mean`].
+pub const ROLLING_WINDOW: usize = 100;
+/// Landings counted by [`LandingStats::last_within_1`].
+pub const LAST_LANDINGS: usize = 1000;
+
+/// The training landings of one run against the goal x_G = 100: when they
+/// centred on it and how they ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LandingStats {
+    /// Episodes in the rolling window ([`ROLLING_WINDOW`]).
+    pub window: usize,
+    /// First episode after which the mean |x_T − 100| over the last `window`
+    /// episodes (every episode, landed or not, at its final x) is below
+    /// [`X_TOLERANCE_TRAINING`]; `None` if never.
+    pub to_rolling_mean: Option<Hit>,
+    /// Landings counted at the end ([`LAST_LANDINGS`], fewer if the run
+    /// landed fewer times).
+    pub last: usize,
+    /// Fraction of those landings with |x_T − 100| ≤ 1 (`None` without any
+    /// landing).
+    pub last_within_1: Option<f64>,
+}
+
+/// Where in a run something first happened.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Hit {
+    /// The episode.
+    pub episode: u64,
+    /// Environment steps at the end of that episode.
+    pub env_steps: u64,
+    /// Wall-clock at that episode, seconds: interpolated in the episode
+    /// number between the periodic evaluations of `evals.csv` (which carry
+    /// the run's wall-clock), from 0 at episode 0.
+    pub wall_s: f64,
+}
+
+/// The band of the rolling-mean criterion: |x_T − 100| < 1.
+pub const X_TOLERANCE_TRAINING: f64 = 1.0;
+
+/// Wall-clock at `episode` from the evaluations' (episode, wall_s) pairs:
+/// linear between them, from (0, 0), at the last evaluation's rate beyond it.
+fn wall_at(evals: &[EvalRow], episode: u64) -> f64 {
+    let (mut e0, mut w0) = (0.0, 0.0);
+    for r in evals {
+        let (e1, w1) = (r.episode as f64, r.wall_s);
+        if episode as f64 <= e1 {
+            return if e1 > e0 {
+                w0 + (w1 - w0) * (episode as f64 - e0) / (e1 - e0)
+            } else {
+                w1
+            };
+        }
+        (e0, w0) = (e1, w1);
+    }
+    if e0 > 0.0 {
+        w0 * episode as f64 / e0
+    } else {
+        0.0
+    }
+}
+
+/// The landing statistics of a run's episode rows (see [`LandingStats`]).
+pub fn landing_stats(
+    rows: &[EpisodeRow],
+    evals: &[EvalRow],
+    window: usize,
+    last: usize,
+) -> LandingStats {
+    let window = window.max(1);
+    let mut to_rolling_mean = None;
+    let mut sum = 0.0;
+    for (i, r) in rows.iter().enumerate() {
+        sum += (r.x_t - X_GOAL).abs();
+        if i >= window {
+            sum -= (rows[i - window].x_t - X_GOAL).abs();
+        }
+        if i + 1 >= window && sum / (window as f64) < X_TOLERANCE_TRAINING {
+            to_rolling_mean = Some(Hit {
+                episode: r.episode,
+                env_steps: r.env_steps,
+                wall_s: wall_at(evals, r.episode),
+            });
+            break;
+        }
+    }
+    let landed: Vec<&EpisodeRow> = rows.iter().filter(|r| r.landed()).collect();
+    let tail = &landed[landed.len().saturating_sub(last)..];
+    let within = tail
+        .iter()
+        .filter(|r| (r.x_t - X_GOAL).abs() <= X_TOLERANCE_TRAINING)
+        .count();
+    LandingStats {
+        window,
+        to_rolling_mean,
+        last: tail.len(),
+        last_within_1: (!tail.is_empty()).then(|| within as f64 / tail.len() as f64),
+    }
 }
 
 /// Reads `evals.csv`.
@@ -210,7 +311,9 @@ pub fn summarize(
     let cfg = read_run_config(dir)?;
     let figure = figure(cfg.objective);
     let evals = read_evals(&dir.join("evals.csv"))?;
-    let (episodes, curve) = learning_curve(&dir.join("episodes.csv"), block)?;
+    let rows = read_episodes(&dir.join("episodes.csv"))?;
+    let (episodes, curve) = curve_of(&rows, block);
+    let landings = landing_stats(&rows, &evals, ROLLING_WINDOW, LAST_LANDINGS);
     let cost = |r: &EvalRow| match cfg.objective {
         Objective::Time => r.t,
         Objective::Energy => r.e,
@@ -240,6 +343,7 @@ pub fn summarize(
         first_figure,
         best,
         curve,
+        landings,
     })
 }
 
@@ -275,5 +379,65 @@ mod tests {
         assert_eq!(median_or_never(&[Some(3.0), None, None]), None);
         assert_eq!(median_or_never(&[Some(1.0), Some(3.0)]), Some(2.0));
         assert_eq!(median_or_never(&[]), None);
+    }
+
+    fn ep(episode: u64, x_t: f64, landed: bool) -> EpisodeRow {
+        EpisodeRow {
+            episode,
+            env_steps: 100 * episode,
+            x_t,
+            theta_t_deg: 45.0,
+            t: 100.0,
+            e: 1.0,
+            ret: 0.0,
+            outcome: if landed { "landed" } else { "out_of_bounds" }.into(),
+        }
+    }
+
+    fn eval(episode: u64, wall_s: f64) -> EvalRow {
+        EvalRow {
+            episode,
+            env_steps: 100 * episode,
+            grad_steps: 0,
+            wall_s,
+            outcome: "landed".into(),
+            x_t: 100.0,
+            theta_t_deg: 45.0,
+            t: 100.0,
+            e: 1.0,
+            val_flights: 0,
+            val_landed: 0,
+            val_within_1: 0,
+            val_within_1_5deg: 0,
+            val_within_0_1_1deg: 0,
+            val_mean_t: f64::NAN,
+            val_mean_e: f64::NAN,
+            val_mean_err: 0.0,
+        }
+    }
+
+    #[test]
+    fn rolling_mean_counts_every_episode_and_interpolates_wall_clock() {
+        // Episodes 1–10 land 50 short, 11–20 at the goal but one of them
+        // out of bounds at x = 200 (an error of 100 within the window).
+        let mut rows: Vec<EpisodeRow> = (1..=10).map(|i| ep(i, 50.0, true)).collect();
+        rows.extend((11..=20).map(|i| ep(i, if i == 12 { 200.0 } else { 100.5 }, i != 12)));
+        let evals = [eval(10, 20.0), eval(20, 60.0)];
+        let s = landing_stats(&rows, &evals, 5, 4);
+        // Window of 5 ending at episode 17 is the first clear of episode 12.
+        let hit = s.to_rolling_mean.unwrap();
+        assert_eq!((hit.episode, hit.env_steps), (17, 1700));
+        assert!((hit.wall_s - 48.0).abs() < 1e-12, "{}", hit.wall_s);
+        // The last 4 landings are 17–20, all within ±1.
+        assert_eq!(s.last, 4);
+        assert_eq!(s.last_within_1, Some(1.0));
+        // Never centred: a window of 20 includes the short landings.
+        let s = landing_stats(&rows, &evals, 20, 1000);
+        assert_eq!(s.to_rolling_mean, None);
+        assert_eq!(s.last, 19);
+        assert!((s.last_within_1.unwrap() - 9.0 / 19.0).abs() < 1e-12);
+        // Beyond the last evaluation the wall-clock goes on at its rate.
+        assert!((wall_at(&evals, 30) - 90.0).abs() < 1e-12);
+        assert_eq!(landing_stats(&[], &[], 5, 5).last_within_1, None);
     }
 }

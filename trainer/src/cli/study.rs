@@ -98,8 +98,8 @@ pub fn run(a: StudyArgs) -> Result<()> {
     let mut rep = String::new();
     writeln!(
         rep,
-        "| run | seed | episodes | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |")?;
-    writeln!(rep, "|---|---|---|---|---|---|")?;
+        "| run | algo | seed | episodes | rolling mean \\|x_T − 100\\| < 1 (wall s, episode) | last landings within ±1 | first within tolerance (wall s, episode) | first at figure (wall s, episode) | best: x_T, θ_T, T, E |")?;
+    writeln!(rep, "|---|---|---|---|---|---|---|---|---|")?;
     for r in &runs {
         let hit = |h: &Option<trainer::study::EvalRow>| {
             h.as_ref().map_or_else(
@@ -116,16 +116,96 @@ pub fn run(a: StudyArgs) -> Result<()> {
                 )
             },
         );
+        let rolling = r.landings.to_rolling_mean.map_or_else(
+            || "not reached".to_string(),
+            |h| format!("{:.0} s, ep {}", h.wall_s, h.episode),
+        );
+        let last = r.landings.last_within_1.map_or_else(
+            || "no landing".to_string(),
+            |f| format!("{:.1}% of {}", 100.0 * f, r.landings.last),
+        );
         writeln!(
             rep,
-            "| {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             r.run,
+            r.algo,
             r.seed,
             r.episodes,
+            rolling,
+            last,
             hit(&r.first_landing),
             hit(&r.first_figure),
             best
         )?;
+    }
+    // Per algorithm (in the order the runs name them): medians over its runs.
+    let mut algos: Vec<&str> = Vec::new();
+    for r in &runs {
+        if !algos.contains(&r.algo.as_str()) {
+            algos.push(&r.algo);
+        }
+    }
+    if algos.len() > 1 {
+        writeln!(rep)?;
+        writeln!(
+            rep,
+            "| algo | runs | median episodes to rolling mean < 1 | median wall s to it | median share of last {} landings within ±1 | runs within tolerance | least cost within tolerance |",
+            trainer::study::LAST_LANDINGS
+        )?;
+        writeln!(rep, "|---|---|---|---|---|---|---|")?;
+        for algo in &algos {
+            let of: Vec<&trainer::study::RunSummary> =
+                runs.iter().filter(|r| r.algo == *algo).collect();
+            let eps: Vec<Option<f64>> = of
+                .iter()
+                .map(|r| r.landings.to_rolling_mean.map(|h| h.episode as f64))
+                .collect();
+            let walls: Vec<Option<f64>> = of
+                .iter()
+                .map(|r| r.landings.to_rolling_mean.map(|h| h.wall_s))
+                .collect();
+            let mut shares: Vec<f64> = of
+                .iter()
+                .map(|r| r.landings.last_within_1.unwrap_or(0.0))
+                .collect();
+            shares.sort_by(f64::total_cmp);
+            let share = if shares.is_empty() {
+                f64::NAN
+            } else if shares.len() % 2 == 1 {
+                shares[shares.len() / 2]
+            } else {
+                0.5 * (shares[shares.len() / 2 - 1] + shares[shares.len() / 2])
+            };
+            let within = of.iter().filter(|r| r.best.is_some()).count();
+            let objective = of[0].objective;
+            let cost = |b: &trainer::study::EvalRow| match objective {
+                glider_core::Objective::Time => b.t,
+                glider_core::Objective::Energy => b.e,
+            };
+            let least = of
+                .iter()
+                .filter_map(|r| r.best.as_ref())
+                .min_by(|a, b| cost(a).total_cmp(&cost(b)))
+                .map_or_else(
+                    || "—".to_string(),
+                    |b| {
+                        format!(
+                            "{:.3}, {:.2}°, T {:.2}, E {:.2}",
+                            b.x_t, b.theta_t_deg, b.t, b.e
+                        )
+                    },
+                );
+            writeln!(
+                rep,
+                "| {algo} | {} | {} | {} | {:.1}% | {within}/{} | {least} |",
+                of.len(),
+                fmt_opt(median_or_never(&eps), ""),
+                fmt_opt(median_or_never(&walls), " s"),
+                100.0 * share,
+                of.len(),
+            )?;
+        }
+        writeln!(rep)?;
     }
     let to_landing: Vec<Option<f64>> = runs
         .iter()
