@@ -212,17 +212,46 @@ pub fn sync_dir(path: &Path) {
     }
 }
 
+/// An output that cannot be written ([`check_writable`]). As in
+/// [`InputError`], the OS error is part of the message, not a `source`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum OutputError {
+    /// The output path is a directory.
+    #[error("{path} is a directory")]
+    IsDir {
+        /// The path.
+        path: String,
+    },
+    /// Its directory is missing and cannot be created.
+    #[error("cannot create {path}: {cause}")]
+    Create {
+        /// The path.
+        path: String,
+        /// The cause.
+        cause: std::io::Error,
+    },
+    /// Its directory does not accept a new file.
+    #[error("cannot write {path}: {cause}")]
+    Write {
+        /// The path.
+        path: String,
+        /// The cause.
+        cause: std::io::Error,
+    },
+}
+
 /// Checks, before any work, that `path` can be written: its directory
 /// exists (or can be created) and accepts a new file, and `path` itself is
 /// not a directory. Leaves nothing behind that was not there (a directory
 /// it had to create is removed again).
 ///
 /// # Errors
-/// A message naming `path` and the cause.
-pub fn check_writable(path: &Path) -> Result<(), String> {
-    let shown = path.display();
+/// [`OutputError`], naming `path`.
+pub fn check_writable(path: &Path) -> Result<(), OutputError> {
+    let shown = || path.display().to_string();
     if path.is_dir() {
-        return Err(format!("{shown} is a directory"));
+        return Err(OutputError::IsDir { path: shown() });
     }
     let parent = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
@@ -238,7 +267,10 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
             }
             top = up.to_path_buf();
         }
-        std::fs::create_dir_all(&parent).map_err(|e| format!("cannot create {shown}: {e}"))?;
+        std::fs::create_dir_all(&parent).map_err(|cause| OutputError::Create {
+            path: shown(),
+            cause,
+        })?;
         created = Some(top);
     }
     // A name of its own (not `temp_path`, which a killed write may have
@@ -258,7 +290,10 @@ pub fn check_writable(path: &Path) -> Result<(), String> {
     if let Some(top) = created {
         let _ = std::fs::remove_dir_all(top);
     }
-    res.map_err(|e| format!("cannot write {shown}: {e}"))
+    res.map_err(|cause| OutputError::Write {
+        path: shown(),
+        cause,
+    })
 }
 
 #[cfg(test)]

@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 use trainer::racer::Config;
 use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
-use trainer::sweep::plan::{parse_list, parse_num, Budget, Grid, Objective, Plan, CONFIG_FILE};
+use trainer::sweep::plan::{
+    parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE,
+};
 use trainer::sweep::run::{run_all, RunOptions};
 use trainer::sweep::slurm::{write_scripts, SlurmOptions};
 use trainer::sweep::{cell, pattern};
@@ -146,7 +148,7 @@ fn cores() -> usize {
 
 fn plan(a: PlanArgs) -> Result<()> {
     let grid = Grid {
-        objectives: parse_list("objectives", &a.objectives, Objective::parse)?,
+        objectives: parse_list("objectives", &a.objectives, parse_objective)?,
         beta: parse_list("beta", &a.beta, |v| parse_num("beta", v))?,
         rho: parse_list("rho", &a.rho, |v| parse_num("rho", v))?,
         seeds: parse_list("seeds", &a.seeds, |v| parse_num("seeds", v))?,

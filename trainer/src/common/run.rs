@@ -32,6 +32,9 @@ pub enum RunError {
     /// A setting refused before anything is written; the message says why.
     #[error("{0}")]
     Refused(String),
+    /// An output that cannot be written (checked before anything is).
+    #[error(transparent)]
+    Output(#[from] crate::fsio::OutputError),
     /// The algorithm refused its config, or a checkpoint.
     #[error(transparent)]
     Train(#[from] TrainError),
@@ -316,7 +319,7 @@ impl<A: Algorithm> Run<A> {
         let dir = f
             .run_dir
             .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-s{}", s.seed)));
-        check_writable(&out).map_err(RunError::Refused)?;
+        check_writable(&out)?;
         let algo = A::new(cfg)?;
         std::fs::create_dir_all(&dir).map_err(|source| RunError::Write {
             path: dir.clone(),
@@ -377,7 +380,7 @@ impl<A: Algorithm> Run<A> {
                 )));
             }
         }
-        check_writable(&info.out).map_err(RunError::Refused)?;
+        check_writable(&info.out)?;
         Ok(Self {
             algo,
             dir: dir.to_path_buf(),

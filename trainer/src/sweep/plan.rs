@@ -19,38 +19,17 @@ pub const PAPER_BETA: [f64; 5] = [0.025, 0.05, 0.1, 0.2, 0.4];
 /// At most this many cells in one plan.
 pub const MAX_CELLS: usize = 100_000;
 
-/// The objective of a cell (the `--objective` of `glider train`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Objective {
-    /// Time-optimal.
-    Time,
-    /// Energy-optimal.
-    Energy,
-}
+/// The objective of a cell (the `--objective` of `glider train`): the task's
+/// own type.
+pub use glider_core::Objective;
 
-impl Objective {
-    /// `time` or `energy`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Objective::Time => "time",
-            Objective::Energy => "energy",
-        }
-    }
-
-    /// Parses `time` or `energy`.
-    ///
-    /// # Errors
-    /// [`SweepError::Invalid`] for anything else.
-    pub fn parse(s: &str) -> Result<Self, SweepError> {
-        match s.trim() {
-            "time" => Ok(Objective::Time),
-            "energy" => Ok(Objective::Energy),
-            o => Err(SweepError::Invalid(format!(
-                "unknown objective {o:?} (expected time or energy)"
-            ))),
-        }
-    }
+/// Parses `time` or `energy` (a plan's `--objectives` list).
+///
+/// # Errors
+/// [`SweepError::Invalid`] for anything else.
+pub fn parse_objective(s: &str) -> Result<Objective, SweepError> {
+    crate::common::parse_objective(s.trim())
+        .map_err(|e| SweepError::Invalid(format!("unknown objective {:?} ({e})", s.trim())))
 }
 
 /// The grid of the sweep.
