@@ -39,7 +39,9 @@
 //! computes its part of the gradient, and the parts are summed in thread
 //! order, so a seed and a thread count give the same bits on every run.
 
+mod batch;
 pub mod config;
+mod lockstep;
 pub mod loss;
 
 pub use config::{Config, N_OUTPUTS, OUT_L, OUT_M, OUT_V};
@@ -49,13 +51,14 @@ pub use loss::{
     sigma_param_for, softplus, surrogate, update_beta, SampleIn, SampleOut,
 };
 
-use crate::common::env::{is_terminal, Flight};
+use crate::common::env::Flight;
 use crate::common::evaluate::Actor;
 use crate::common::memory::{Memory, Stored};
-use crate::common::net::{Adam, AdamSettings, Mlp, Tape};
+use crate::common::net::{Adam, AdamSettings, Mlp};
 use crate::common::standardize::Standardizer;
-use crate::common::{truncated_normal, Algorithm, Counters, EpisodeSummary, TrainError};
-use glider_core::{Outcome, N_FEATURES};
+use crate::common::{Algorithm, Counters, EpisodeSummary, TrainError};
+use batch::{part_bounds, part_gradient, refresh_sampled, LossConsts, Sample, Worker};
+use glider_core::N_FEATURES;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -124,16 +127,6 @@ impl StoredEpisode {
     }
 }
 
-#[derive(Clone, Debug, Default)]
-struct Worker {
-    tape: Tape,
-    x: Vec<f32>,
-    d_out: Vec<f32>,
-    grad: Vec<f32>,
-    out: Vec<SampleOut>,
-    d_sigma_p: f64,
-}
-
 /// The state of a Racer run: network, optimiser, memory, generator and
 /// counters. It serialises whole (a checkpoint) between episodes.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -170,6 +163,8 @@ pub struct Racer {
     workers: Vec<Worker>,
     #[serde(skip)]
     batch_idx: Vec<(usize, usize)>,
+    #[serde(skip)]
+    batch: Vec<Sample>,
     /// Worker threads for `threads > 1`, kept for the whole run (spawning
     /// threads at every gradient step cost much of what the split saved).
     #[serde(skip)]
@@ -213,9 +208,35 @@ impl Racer {
         Some([x[OUT_V], x[OUT_L], x[OUT_M]])
     }
 
+    /// Gradient parts per step: one per thread, or the lockstep schedule's
+    /// two (learner and actor) for any thread count.
+    fn parts(&self) -> usize {
+        if self.cfg.lockstep {
+            2
+        } else {
+            self.cfg.threads
+        }
+    }
+
     fn ensure_workers(&mut self) {
-        if self.workers.len() != self.cfg.threads {
-            self.workers = vec![Worker::default(); self.cfg.threads];
+        if self.workers.len() != self.parts() {
+            self.workers = vec![Worker::default(); self.parts()];
+        }
+    }
+
+    /// The run's worker pool of `threads` threads, started on first use.
+    fn pool(
+        &mut self,
+        threads: usize,
+    ) -> Result<std::sync::Arc<crate::pool::SpinPool>, TrainError> {
+        match &self.pool {
+            Some(p) if p.threads() == threads => Ok(p.clone()),
+            _ => {
+                let p = crate::pool::SpinPool::new(threads).map_err(TrainError::Threads)?;
+                let p = std::sync::Arc::new(p);
+                self.pool = Some(p.clone());
+                Ok(p)
+            }
         }
     }
 
@@ -240,92 +261,93 @@ impl Racer {
             .count();
     }
 
-    /// One gradient step on a batch sampled from the memory.
+    /// Draws the batch's steps from the memory and copies what the loss
+    /// reads of them into `self.batch` (needs the standardisation).
+    fn sample_batch(&mut self, norm: &Standardizer) {
+        let total = self.memory.total;
+        self.batch_idx.clear();
+        for _ in 0..self.cfg.batch_size {
+            let i = self.rng.gen_range(0..total);
+            self.batch_idx.push(self.memory.locate(i));
+        }
+        self.batch.clear();
+        for &(e, t) in &self.batch_idx {
+            let ep = &self.memory.episodes[e];
+            self.batch.push(Sample {
+                x: norm.apply(&ep.obs[t]),
+                a: ep.action[t],
+                mu_m: ep.mu_m[t],
+                mu_s: ep.mu_s[t],
+                q_ret: ep.q_ret[t],
+            });
+        }
+    }
+
+    /// What every sample's loss reads besides the sample, now.
+    fn loss_consts(&self) -> LossConsts {
+        LossConsts {
+            c_max: self.c_max(),
+            beta: self.beta_ref,
+            sigma_p: self.sigma_p as f64,
+            inv_b: 1.0 / self.cfg.batch_size as f64,
+        }
+    }
+
+    /// One gradient step: a batch from the memory, its gradient split over
+    /// the threads, Adam, the new ρ, V, Q of the sampled steps and their
+    /// episodes' Retrace targets, then β.
     ///
     /// # Errors
-    /// [`TrainError::Diverged`] on a non-finite gradient or weight.
+    /// [`TrainError::Diverged`] if the gradient or the weights go non-finite.
     pub fn grad_step(&mut self) -> Result<(), TrainError> {
         let Some(norm) = self.norm.clone() else {
             return Ok(());
         };
         self.ensure_workers();
+        self.sample_batch(&norm);
+        let k = self.loss_consts();
         let b = self.cfg.batch_size;
-        let total = self.memory.total;
-        self.batch_idx.clear();
-        for _ in 0..b {
-            let i = self.rng.gen_range(0..total);
-            self.batch_idx.push(self.memory.locate(i));
-        }
-        let c_max = self.c_max();
-        let beta = self.beta_ref;
-        let sigma_p = self.sigma_p as f64;
         let n_threads = self.cfg.threads;
-        let chunk = b.div_ceil(n_threads);
-        let inv_b = 1.0 / b as f64;
-        let net = &self.net;
-        let memory = &self.memory;
-        let idx = &self.batch_idx;
-        let work = |w: &mut Worker, part: &[(usize, usize)]| {
-            w.x.clear();
-            for &(e, t) in part {
-                w.x.extend_from_slice(&norm.apply(&memory.episodes[e].obs[t]));
+        if n_threads == 1 || self.cfg.lockstep {
+            // The lockstep schedule's two parts, or the whole batch.
+            let split = self.cfg.lockstep.then(|| self.lockstep_split_index());
+            let bounds = part_bounds(b, self.workers.len(), split);
+            for (w, (lo, hi)) in self.workers.iter_mut().zip(bounds) {
+                part_gradient(&self.net, k, w, &self.batch[lo..hi]);
             }
-            net.forward(&w.x, part.len(), &mut w.tape);
-            let out = w.tape.output();
-            w.out.clear();
-            w.d_out.clear();
-            w.d_sigma_p = 0.0;
-            for (k, &(e, t)) in part.iter().enumerate() {
-                let ep = &memory.episodes[e];
-                let o = &out[k * N_OUTPUTS..(k + 1) * N_OUTPUTS];
-                let r = sample_loss(&SampleIn {
-                    v: o[OUT_V] as f64,
-                    l: o[OUT_L] as f64,
-                    m: o[OUT_M] as f64,
-                    sigma_p,
-                    a: ep.action[t] as f64,
-                    mu_m: ep.mu_m[t] as f64,
-                    mu_s: ep.mu_s[t] as f64,
-                    q_ret: ep.q_ret[t] as f64,
-                    beta,
-                    c_max,
-                });
-                let mut d = [0.0f32; N_OUTPUTS];
-                d[OUT_V] = (r.d_v * inv_b) as f32;
-                d[OUT_L] = (r.d_l * inv_b) as f32;
-                d[OUT_M] = (r.d_m * inv_b) as f32;
-                w.d_out.extend_from_slice(&d);
-                w.d_sigma_p += r.d_sigma_p * inv_b;
-                w.out.push(r);
-            }
-            w.grad.clear();
-            w.grad.resize(net.params.len(), 0.0);
-            let d_out = std::mem::take(&mut w.d_out);
-            net.backward(&mut w.tape, &d_out, &mut w.grad);
-            w.d_out = d_out;
-        };
-        if n_threads == 1 {
-            work(&mut self.workers[0], &idx[..]);
         } else {
-            let pool = match &self.pool {
-                Some(p) if p.threads() == n_threads => p.clone(),
-                _ => {
-                    let p = crate::pool::SpinPool::new(n_threads).map_err(TrainError::Threads)?;
-                    let p = std::sync::Arc::new(p);
-                    self.pool = Some(p.clone());
-                    p
-                }
-            };
+            let pool = self.pool(n_threads)?;
+            let chunk = b.div_ceil(n_threads);
+            let net = &self.net;
+            let batch = &self.batch;
             let slots: Vec<std::sync::Mutex<&mut Worker>> =
                 self.workers.iter_mut().map(std::sync::Mutex::new).collect();
             // A panic in a worker is a bug; `run` passes it on.
-            pool.run(&|k| {
-                let lo = (k * chunk).min(b);
-                let hi = ((k + 1) * chunk).min(b);
-                let mut w = slots[k].lock().unwrap_or_else(|e| e.into_inner());
-                work(&mut w, &idx[lo..hi]);
+            pool.run(&|i| {
+                let lo = (i * chunk).min(b);
+                let hi = ((i + 1) * chunk).min(b);
+                let mut w = slots[i].lock().unwrap_or_else(|e| e.into_inner());
+                part_gradient(net, k, &mut w, &batch[lo..hi]);
             });
         }
+        self.apply_gradient(k.c_max)?;
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
+        refresh_sampled(&mut self.memory, &mut self.batch_idx, scale, gamma, lambda);
+        self.end_grad_step();
+        Ok(())
+    }
+
+    /// The learner's share of the batch in the lockstep schedule: the first
+    /// `lockstep_split · B` samples (at least 1, at most B − 1).
+    fn lockstep_split_index(&self) -> usize {
+        let b = self.cfg.batch_size;
+        ((self.cfg.lockstep_split * b as f64).round() as usize).clamp(1, b.saturating_sub(1).max(1))
+    }
+
+    /// Sums the workers' gradient parts in order, takes the Adam steps of
+    /// the network and σ, and stores the new ρ, V, Q of the sampled steps
+    /// (counting far-policy ones).
+    fn apply_gradient(&mut self, c_max: f64) -> Result<(), TrainError> {
         // Sum the parts in thread order (deterministic).
         let (head, tail) = self.workers.split_at_mut(1);
         let grad = &mut head[0].grad;
@@ -388,16 +410,11 @@ impl Racer {
                 }
             }
         }
-        // Refresh Retrace of the sampled episodes from the latest sampled step.
-        self.batch_idx.sort_unstable_by(|a, b| b.cmp(a));
-        let mut last_e = usize::MAX;
-        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
-        for &(e, t) in self.batch_idx.iter() {
-            if e != last_e {
-                last_e = e;
-                self.memory.episodes[e].refresh(scale, gamma, lambda, t);
-            }
-        }
+        Ok(())
+    }
+
+    /// β's update from the far-policy fraction, and the step count.
+    fn end_grad_step(&mut self) {
         self.beta_ref = update_beta(
             self.beta_ref,
             self.far_fraction(),
@@ -405,7 +422,6 @@ impl Racer {
             self.cfg.refer_eta,
         );
         self.grad_steps += 1;
-        Ok(())
     }
 }
 
@@ -435,6 +451,7 @@ impl Algorithm for Racer {
             dropped: 0,
             workers: Vec::new(),
             batch_idx: Vec::new(),
+            batch: Vec::new(),
             pool: None,
             net,
             cfg,
@@ -448,39 +465,21 @@ impl Algorithm for Racer {
     /// Flies one training episode from a random start, with gradient steps
     /// interleaved (once training has started), and stores it.
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
+        if self.cfg.lockstep {
+            return self.run_episode_lockstep();
+        }
         let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
-        let mut st = StoredEpisode {
-            obs: Vec::new(),
-            action: Vec::new(),
-            mu_m: Vec::new(),
-            mu_s: Vec::new(),
-            reward: Vec::new(),
-            v: Vec::new(),
-            q: Vec::new(),
-            rho: Vec::new(),
-            q_ret: Vec::new(),
-            terminal: true,
-            v_end: 0.0,
-        };
+        let mut st = StoredEpisode::empty();
         let outcome = loop {
-            let obs = flight.observation();
             let sigma = self.sigma();
-            let (v, l, m) = match self.outputs(&obs) {
-                Some(o) => (o[OUT_V] as f64, o[OUT_L] as f64, o[OUT_M] as f64),
-                None => (0.0, 0.0, 0.0),
-            };
-            let a = (m + sigma * truncated_normal(&mut self.rng)) as f32;
-            let step = flight.step(a)?;
-            let d = a as f64 - m;
-            let q = v - 0.5 * pos(l) * (d * d - sigma * sigma);
-            st.obs.push(obs);
-            st.action.push(a);
-            st.mu_m.push(m as f32);
-            st.mu_s.push(sigma as f32);
-            st.reward.push(step.reward as f32);
-            st.v.push(v as f32);
-            st.q.push(q as f32);
-            st.rho.push(1.0);
+            let step = lockstep::act_step(
+                &self.net,
+                self.norm.as_ref(),
+                sigma,
+                &mut self.rng,
+                &mut flight,
+                &mut st,
+            )?;
             self.env_steps += 1;
             if self.norm.is_some() {
                 self.grad_credit += self.cfg.updates_per_step;
@@ -489,27 +488,12 @@ impl Algorithm for Racer {
                     self.grad_step()?;
                 }
             }
-            if let Some(o) = step.outcome {
+            if let Some(o) = step {
                 break o;
             }
         };
-        let fin = flight.observation();
-        st.obs.push(fin);
-        st.terminal = is_terminal(outcome);
-        if !st.terminal {
-            st.v_end = self.outputs(&fin).map_or(0.0, |o| o[OUT_V]);
-        }
-        self.episodes += 1;
-        let summary = flight.summary(self.episodes, self.env_steps, self.grad_steps, outcome);
-        if outcome == Outcome::NonFinite {
-            self.dropped += 1;
-        } else {
-            st.q_ret = vec![0.0; st.len()];
-            self.store(st);
-        }
-        Ok(summary)
+        self.finish_episode(flight, st, outcome)
     }
-
     fn counters(&self) -> Counters {
         Counters {
             episodes: self.episodes,

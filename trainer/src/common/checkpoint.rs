@@ -3,7 +3,7 @@
 //! version's, and any damage (a flipped byte, a truncation, appended bytes)
 //! is refused instead of resumed.
 //!
-//! Layout (all little-endian), [`CHECKPOINT_VERSION`] 6:
+//! Layout (all little-endian), [`CHECKPOINT_VERSION`] 7:
 //!
 //! | bytes | field |
 //! |---|---|
@@ -29,8 +29,9 @@ pub const OLD_RACER_MAGIC: &[u8; 12] = b"GLIDER-RACER";
 
 /// Checkpoint layout version, after [`CHECKPOINT_MAGIC`]. Changes whenever
 /// the serialised state of any algorithm or the frame changes (6: the
-/// algorithm's name in the header; the shared modules' state layout).
-pub const CHECKPOINT_VERSION: u16 = 6;
+/// algorithm's name in the header; the shared modules' state layout; 7:
+/// Racer's `lockstep` and `lockstep_split` settings).
+pub const CHECKPOINT_VERSION: u16 = 7;
 
 /// Bytes of the algorithm's name in the header.
 pub const ALGO_LEN: usize = 8;

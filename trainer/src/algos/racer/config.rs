@@ -90,6 +90,14 @@ pub struct Config {
     /// training episode (`--randomize-model`; [`crate::randomize`]); also the
     /// validation flights' model (0: the nominal model).
     pub randomize_model: f64,
+    /// Lockstep schedule (false): each environment step runs beside a
+    /// gradient step on a second thread, which also refreshes the previous
+    /// batch's Retrace targets (so a batch reads targets one step old);
+    /// the result is the same for 1 or 2 threads (`racer/lockstep.rs`).
+    pub lockstep: bool,
+    /// Share of each batch whose gradient the learner thread computes in
+    /// the lockstep schedule (0.75); the acting thread takes the rest.
+    pub lockstep_split: f64,
 }
 
 impl Default for Config {
@@ -127,6 +135,8 @@ impl Default for Config {
             validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
             validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
             randomize_model: 0.0,
+            lockstep: false,
+            lockstep_split: 0.75,
         }
     }
 }
@@ -260,6 +270,31 @@ impl AlgoConfig for Config {
         let shared = self.shared();
         if self.batch_size == 0 {
             return bad("batch_size must be at least 1".into());
+        }
+        if self.lockstep {
+            if !(self.lockstep_split > 0.0 && self.lockstep_split < 1.0) {
+                return bad(format!(
+                    "lockstep_split must lie in (0, 1), got {}",
+                    self.lockstep_split
+                ));
+            }
+            if self.batch_size < 2 {
+                return bad(
+                    "the lockstep schedule splits the batch: batch_size must be at least 2".into(),
+                );
+            }
+            if self.updates_per_step > 1.0 {
+                return bad(format!(
+                    "the lockstep schedule pairs each environment step with at most one gradient step: updates_per_step must be at most 1, got {}",
+                    self.updates_per_step
+                ));
+            }
+            if self.threads > 2 {
+                return bad(format!(
+                    "the lockstep schedule runs on 1 or 2 threads, got threads = {}",
+                    self.threads
+                ));
+            }
         }
         let memory = self.memory_size();
         if self.batch_size > memory {
