@@ -295,3 +295,35 @@ fn bad_sigma_gives_one_error_line_exit_2_and_nothing_on_disk() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn evaluations_are_the_same_on_one_and_two_threads() {
+    let mut r = Racer::new(Config {
+        hidden: vec![8, 8],
+        batch_size: 16,
+        warmup_steps: 512,
+        memory_size: Some(4096),
+        substeps: 10,
+        threads: 1,
+        ..Config::default()
+    })
+    .unwrap();
+    while r.grad_steps < 200 {
+        r.run_episode().unwrap();
+    }
+    let set = validation_set(&r.cfg);
+    assert!(set.len() > 8, "the test needs a set to split");
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| trainer::common::run::evaluate(&r, trainer::eval::Precision::F64, &set))
+            .unwrap()
+    };
+    let (o1, v1) = on(1);
+    let (o2, v2) = on(2);
+    assert_eq!(o1, o2);
+    assert_eq!(format!("{v1:?}"), format!("{v2:?}"));
+    assert_eq!(v1.flights as usize, set.len());
+}

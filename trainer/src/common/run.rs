@@ -129,11 +129,39 @@ pub fn evaluate<A: Algorithm>(
     set: &[ValidationStart],
 ) -> Result<(Flight, ValidationSummary), EvalError> {
     let actor = algo.actor().ok_or(EvalError::Untrained)?;
-    let mut net = ActorNet::new(&actor)?;
-    let md = metadata(algo);
-    let origin = crate::eval::fly_with(&mut |s| net.torque(s), &md, 0.0, 0.0, precision)?;
-    let val = ValidationSummary::of(&fly_set_with(&mut |s| net.torque(s), &md, set, precision)?);
-    Ok((origin, val))
+    let net = ActorNet::new(&actor)?;
+    fly_evaluation(&net, &metadata(algo), precision, set)
+}
+
+/// The flights of [`evaluate`] for the runtime form of the network.
+///
+/// # Errors
+/// A flight that cannot be flown at all.
+pub fn fly_evaluation(
+    net: &ActorNet,
+    md: &policy_runtime::Metadata,
+    precision: Precision,
+    set: &[ValidationStart],
+) -> Result<(Flight, ValidationSummary), EvalError> {
+    use rayon::prelude::*;
+    // The origin flight (index 0) and the set's, each with its own copy of
+    // the network, on rayon's current pool; collected in order, so that
+    // neither the result nor the first error depends on the pool's size.
+    let mut flights: Vec<Result<Option<Flight>, EvalError>> = (0..=set.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut n = net.clone();
+            let mut pilot = |s: &glider_core::State<f32>| n.torque(s);
+            if i == 0 {
+                return crate::eval::fly_with(&mut pilot, md, 0.0, 0.0, precision).map(Some);
+            }
+            let one = std::slice::from_ref(&set[i - 1]);
+            fly_set_with(&mut pilot, md, one, precision).map(|mut v| v.pop().flatten())
+        })
+        .collect();
+    let origin = flights.remove(0)?.ok_or(EvalError::Untrained)?;
+    let val: Vec<Option<Flight>> = flights.into_iter().collect::<Result<_, _>>()?;
+    Ok((origin, ValidationSummary::of(&val)))
 }
 
 /// The test set's figures of the policy in `bytes`: the flights of
@@ -417,6 +445,13 @@ impl<A: Algorithm> Run<A> {
         let ckpt = dir.join("checkpoint.bin");
         let shared = algo.config().shared();
         let vset = validation_set(algo.config());
+        // The evaluations' flights run on the run's threads (the result does
+        // not depend on how many).
+        let eval_pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(shared.threads)
+            .thread_name(|i| format!("eval-{i}"))
+            .build()
+            .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
         let start = Instant::now();
         let wall0 = info.wall_s;
         let steps0 = algo.counters().env_steps;
@@ -466,7 +501,11 @@ impl<A: Algorithm> Run<A> {
                 }
             }
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
-                let (f, val) = evaluate(&algo, Precision::F64, &vset)?;
+                let actor = algo.actor().ok_or(EvalError::Untrained)?;
+                let net = ActorNet::new(&actor)?;
+                let md = metadata(&algo);
+                let (f, val) =
+                    eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
                 let wall = wall0 + start.elapsed().as_secs_f64();
                 evals_csv.write(&EvalRow::of(&s, wall, &f, &val))?;
                 let sc = score(&f, &val, shared.objective == Objective::Energy);
