@@ -177,6 +177,41 @@ fn study_cli_median_json_svg() {
     assert_eq!(v["median_episodes_to_figure"], 30.0);
     assert_eq!(v["runs"][0]["first_figure"]["episode"], 30);
     assert!(std::fs::read_to_string(&svg).unwrap().contains("seed 3"));
+    // The landing statistics: 24 landings (episode 23 flew out), of which
+    // those of episodes 21–25 (|x_T − 100| = 1) are within ±1; 25 episodes
+    // never fill the 100-episode window.
+    let l = &v["runs"][0]["landings"];
+    assert_eq!(l["last"], 24);
+    assert!((l["last_within_1"].as_f64().unwrap() - 4.0 / 24.0).abs() < 1e-12);
+    assert!(l["to_rolling_mean"].is_null());
+    assert!(out.contains("16.7% of 24"), "{out}");
+    // Fig. 7, the first 20 episodes of each run on one axis.
+    let heat = json.with_extension("heat.svg");
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--run",
+        s(&runs[1]),
+        "--landings-svg",
+        s(&heat),
+        "--landings-episodes",
+        "20",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&heat).unwrap();
+    assert!(text.contains("x_G") && text.contains("seed 2"));
+    let o = glider(&[
+        "study",
+        "--run",
+        s(&runs[0]),
+        "--landings-svg",
+        s(&heat),
+        "--landings-episodes",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--landings-episodes"));
     // With a looser cost bound run 1 meets it at its first tolerance landing.
     let o = glider(&["study", "--run", s(&runs[0]), "--max-cost", "130"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("median time to it 50 s"));

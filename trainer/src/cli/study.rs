@@ -41,6 +41,10 @@ pub struct StudyArgs {
     /// Episodes per column of the landings heat map.
     #[arg(long, default_value_t = 100)]
     pub landings_block: u64,
+    /// Draw only the first N episodes of each run in the landings heat map
+    /// (one episode axis for every panel) [default: each run's all].
+    #[arg(long, value_name = "N")]
+    pub landings_episodes: Option<u64>,
     /// Title of the figure.
     #[arg(long, default_value = "learning curves")]
     pub title: String,
@@ -74,6 +78,9 @@ pub fn run(a: StudyArgs) -> Result<()> {
     }
     if a.landings_block == 0 {
         bail!("--landings-block must be at least 1");
+    }
+    if a.landings_episodes == Some(0) {
+        bail!("--landings-episodes must be at least 1");
     }
     for (name, v) in [("--dx", a.dx), ("--dtheta", a.dtheta)] {
         if !(v.is_finite() && v > 0.0) {
@@ -275,12 +282,13 @@ pub fn run(a: StudyArgs) -> Result<()> {
         for (d, r) in a.runs.iter().zip(&runs) {
             let rows = trainer::study::read_episodes(&d.join("episodes.csv"))
                 .with_context(|| format!("run {}", d.display()))?;
+            let last = a.landings_episodes.unwrap_or(u64::MAX);
             maps.push(RunLandings {
                 label: format!("{} seed {} ({})", r.algo, r.seed, d.display()),
-                episodes: r.episodes,
+                episodes: a.landings_episodes.unwrap_or(r.episodes),
                 landings: rows
                     .iter()
-                    .filter(|e| e.landed())
+                    .filter(|e| e.landed() && e.episode <= last)
                     .map(|e| (e.episode, e.x_t))
                     .collect(),
             });

@@ -109,6 +109,8 @@ impl Figure for Heatmaps<'_> {
                 .disable_mesh()
                 .x_desc("episode")
                 .y_desc("x_T")
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0}"))
                 .draw()
                 .map_err(msg)?;
             for (k, row) in map.iter().enumerate() {
@@ -140,6 +142,7 @@ impl Figure for Heatmaps<'_> {
             .label("x_G")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], RED));
             ch.configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .border_style(BLACK)
                 .background_style(WHITE.mix(0.8))
                 .draw()
