@@ -254,8 +254,7 @@ impl<R: Real> Params<R> {
     pub fn rhs(&self, s: &State<R>, tau: R) -> State<R> {
         let c = &self.closure;
         let (u, v, w) = (s.u, s.v, s.w);
-        let sin_t = s.theta.sin();
-        let cos_t = s.theta.cos();
+        let (sin_t, cos_t) = s.theta.sin_cos();
         let inv_pi = R::ONE / R::PI;
         let speed2 = u * u + v * v;
         // F·u, F·v and uv/|V|, written so that they are finite and continuous at rest.

@@ -41,6 +41,12 @@ pub trait Real:
     fn sin(self) -> Self;
     /// Cosine (libm).
     fn cos(self) -> Self;
+    /// Sine and cosine together, the same values as [`Real::sin`] and
+    /// [`Real::cos`] (f32/f64: libm `sincos`, one argument reduction, the
+    /// same bits).
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     /// Square root (libm; correctly rounded).
     fn sqrt(self) -> Self;
     /// Hyperbolic tangent (libm).
@@ -74,7 +80,7 @@ pub trait Real:
 }
 
 macro_rules! impl_real {
-    ($t:ty, $sin:ident, $cos:ident, $sqrt:ident, $tanh:ident, $exp:ident, $floor:ident, $fabs:ident) => {
+    ($t:ty, $sin:ident, $cos:ident, $sincos:ident, $sqrt:ident, $tanh:ident, $exp:ident, $floor:ident, $fabs:ident) => {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
@@ -95,6 +101,10 @@ macro_rules! impl_real {
             #[inline]
             fn cos(self) -> Self {
                 libm::$cos(self)
+            }
+            #[inline]
+            fn sin_cos(self) -> (Self, Self) {
+                libm::$sincos(self)
             }
             #[inline]
             fn sqrt(self) -> Self {
@@ -124,5 +134,58 @@ macro_rules! impl_real {
     };
 }
 
-impl_real!(f32, sinf, cosf, sqrtf, tanhf, expf, floorf, fabsf);
-impl_real!(f64, sin, cos, sqrt, tanh, exp, floor, fabs);
+impl_real!(f32, sinf, cosf, sincosf, sqrtf, tanhf, expf, floorf, fabsf);
+impl_real!(f64, sin, cos, sincos, sqrt, tanh, exp, floor, fabs);
+
+#[cfg(test)]
+mod tests {
+    use super::Real;
+
+    /// `sin_cos` is bit for bit `(sin, cos)` (the model's right-hand side
+    /// uses it, the golden digests pin the result): every range of the
+    /// argument reduction, tiny and huge arguments, signed zeros, ±∞, NaN.
+    fn check<R: Real>(bits: impl Fn(R) -> u64, from: impl Fn(f64) -> R) {
+        let one = |x: f64| {
+            let r = from(x);
+            let (s, c) = r.sin_cos();
+            if !x.is_finite() {
+                assert!(!s.is_finite() && !c.is_finite());
+                return;
+            }
+            assert_eq!(bits(s), bits(r.sin()), "sin {x}");
+            assert_eq!(bits(c), bits(r.cos()), "cos {x}");
+        };
+        let special = [
+            0.0,
+            -0.0,
+            1e-30,
+            -1e-300,
+            1e-8,
+            0.5,
+            0.785,
+            2.3,
+            3.9,
+            5.5,
+            7.0,
+            1e5,
+            1e22,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+        ];
+        special.into_iter().for_each(one);
+        // A walk over [−40, 40] in steps that are not a multiple of π/4.
+        let mut x = -40.0;
+        while x < 40.0 {
+            one(x);
+            x += 0.001_234_567;
+        }
+    }
+
+    #[test]
+    fn sin_cos_is_sin_and_cos_bit_for_bit() {
+        check::<f64>(f64::to_bits, |x| x);
+        check::<f32>(|v| u64::from(v.to_bits()), |x| x as f32);
+    }
+}
