@@ -162,3 +162,46 @@ fn lockstep_settings_are_checked() {
     })
     .is_ok());
 }
+
+#[test]
+fn the_lockstep_flag_sets_the_schedule_and_only_for_racer() {
+    let d = tmp("cli");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\nvalidation_starts = 0\n",
+    )
+    .unwrap();
+    let glider = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_glider"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let run = d.join("run");
+    let o = glider(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--lockstep",
+        "--threads",
+        "2",
+        "--steps",
+        "2000",
+        "--out",
+        d.join("p.policy").to_str().unwrap(),
+        "--run-dir",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let recorded = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(recorded.contains("lockstep = true"), "{recorded}");
+    let o = glider(&["train", "--algo", "ppo", "--lockstep", "--steps", "10"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--lockstep is a setting of racer, not of ppo"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -51,7 +51,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -59,6 +59,10 @@ pub struct TrainArgs {
     /// ≈ 190 ms: 33 flights every 10 episodes cost ≈ 9%.
     #[arg(long, default_value_t = 10)]
     pub eval_every: u64,
+    /// Racer's lockstep schedule (`lockstep = true` in the config): acting
+    /// and the Retrace refresh beside the gradient step on a second thread.
+    #[arg(long)]
+    pub lockstep: bool,
     /// Export the best periodic evaluation instead of the last network:
     /// most validation flights within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5°,
     /// then the origin flight within 0.1 and 1°, then least mean T or E of
@@ -131,6 +135,13 @@ pub fn run(a: TrainArgs) -> Result<()> {
         None => (toml::Table::new(), PathBuf::from("(none)")),
     };
     let file_algo = take_algo(&mut table, &path)?;
+    if a.lockstep {
+        let algo = asked.or(file_algo).unwrap_or(AlgoName::Racer);
+        if algo != AlgoName::Racer {
+            bail!("--lockstep is a setting of racer, not of {}", algo.as_str());
+        }
+        table.insert("lockstep".into(), toml::Value::Boolean(true));
+    }
     if let (Some(asked), Some(file)) = (asked, file_algo) {
         if asked != file {
             bail!(
