@@ -413,6 +413,8 @@ mod tests {
             val_mean_t: f64::NAN,
             val_mean_e: f64::NAN,
             val_mean_err: 0.0,
+            conf_flights: 0,
+            conf_within_1_5deg: 0,
         }
     }
 

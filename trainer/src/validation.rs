@@ -23,9 +23,14 @@
 //! 2. whether the origin flight (the one the paper's figures are given for)
 //!    misses the landing tolerance 0.1 and 1° (0 within, 1 landed outside,
 //!    2 not landed);
-//! 3. the mean T (time task) or E (energy task) of the validation flights
+//! 3. with a confirmation set (`validation_confirm` > 0 starts drawn after
+//!    the validation set's, [`confirmation_set`]), flown only for networks
+//!    with no validation miss: its flights not within 1 and 5° — so that
+//!    among the networks a small set cannot tell apart (all perfect on it),
+//!    the one that generalises best is kept, not the luckiest;
+//! 4. the mean T (time task) or E (energy task) of the validation flights
 //!    within 1 and 5°;
-//! 4. the mean error max(|x_T − 100|, |θ_T − 45°|/5°) of all validation
+//! 5. the mean error max(|x_T − 100|, |θ_T − 45°|/5°) of all validation
 //!    flights (a flight that did not land counts [`MISS_ERROR`]).
 //!
 //! With `validation_starts = 0` the score is the origin flight's alone, as
@@ -69,16 +74,35 @@ pub struct ValidationStart {
 /// `validation_seed`, `validation_starts` and `randomize_model` only.
 pub fn validation_set<C: AlgoConfig>(cfg: &C) -> Vec<ValidationStart> {
     let cfg = cfg.shared();
+    starts(&cfg, cfg.validation_starts).0
+}
+
+/// The confirmation set of a run (`validation_confirm` starts): the starts
+/// the validation generator draws after the validation set's, so disjoint
+/// from it, and the validation set is the same with or without it.
+pub fn confirmation_set<C: AlgoConfig>(cfg: &C) -> Vec<ValidationStart> {
+    let cfg = cfg.shared();
+    let (_, mut rng) = starts(&cfg, cfg.validation_starts);
+    (0..cfg.validation_confirm)
+        .map(|_| draw(&mut rng, cfg.randomize_model))
+        .collect()
+}
+
+/// The first `n` starts of the validation generator, and the generator.
+fn starts(cfg: &crate::common::Shared, n: usize) -> (Vec<ValidationStart>, ChaCha8Rng) {
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.validation_seed);
     rng.set_stream(VALIDATION_STREAM);
-    (0..cfg.validation_starts)
-        .map(|_| {
-            let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
-            let state = training_start(u);
-            let xi = std::array::from_fn(|_| lognormal_factor(&mut rng, cfg.randomize_model));
-            ValidationStart { state, xi }
-        })
-        .collect()
+    let set = (0..n)
+        .map(|_| draw(&mut rng, cfg.randomize_model))
+        .collect();
+    (set, rng)
+}
+
+fn draw(rng: &mut ChaCha8Rng, sigma: f64) -> ValidationStart {
+    let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
+    let state = training_start(u);
+    let xi = std::array::from_fn(|_| lognormal_factor(rng, sigma));
+    ValidationStart { state, xi }
 }
 
 /// What a network did on the validation set (the `val_*` columns of
@@ -177,6 +201,12 @@ impl ValidationSummary {
 pub const EVAL_COLUMNS: &str =
     "val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,val_mean_E,val_mean_err";
 
+/// Whether a network whose validation flights gave `val` is flown on a
+/// confirmation set of `confirm` starts: only if it missed none of them.
+pub fn needs_confirmation(val: &ValidationSummary, confirm: usize) -> bool {
+    confirm > 0 && val.flights > 0 && val.within_1_5deg == val.flights
+}
+
 /// A network's score: lower is better, compared field by field (the
 /// module documentation gives the order). Finite in every field, so that it
 /// survives the run's JSON.
@@ -186,6 +216,11 @@ pub struct Score {
     pub misses: u32,
     /// The origin flight: 0 within 0.1 and 1°, 1 landed outside, 2 not landed.
     pub origin: u8,
+    /// Confirmation flights not within 1 and 5° (0 without a confirmation
+    /// set, or for a network not perfect on the validation set, which
+    /// `misses` already ranks).
+    #[serde(default)]
+    pub confirm_misses: u32,
     /// Mean T or E of the validation flights within 1 and 5° (f64::MAX if
     /// none); with no validation set, the origin flight's T or E if within
     /// 0.1 and 1°.
@@ -198,6 +233,17 @@ pub struct Score {
 /// The score of a network whose origin flight is `origin` and whose
 /// validation flights gave `val` (`energy`: the cost is E, else T).
 pub fn score(origin: &Flight, val: &ValidationSummary, energy: bool) -> Score {
+    score_confirmed(origin, val, None, energy)
+}
+
+/// [`score`] with the confirmation flights `confirm` of a network perfect
+/// on the validation set (`None` otherwise, or without a confirmation set).
+pub fn score_confirmed(
+    origin: &Flight,
+    val: &ValidationSummary,
+    confirm: Option<&ValidationSummary>,
+    energy: bool,
+) -> Score {
     let origin_tier = if origin.within(0.1, 1.0) {
         0
     } else if origin.outcome == Outcome::Landed.name() {
@@ -212,18 +258,21 @@ pub fn score(origin: &Flight, val: &ValidationSummary, energy: bool) -> Score {
             0 => Score {
                 misses: 0,
                 origin: 0,
+                confirm_misses: 0,
                 cost,
                 err: 0.0,
             },
             1 => Score {
                 misses: 0,
                 origin: 1,
+                confirm_misses: 0,
                 cost: f64::MAX,
                 err: dist,
             },
             _ => Score {
                 misses: 0,
                 origin: 2,
+                confirm_misses: 0,
                 cost: f64::MAX,
                 err: f64::MAX,
             },
@@ -233,6 +282,7 @@ pub fn score(origin: &Flight, val: &ValidationSummary, energy: bool) -> Score {
     Score {
         misses: val.flights - val.within_1_5deg,
         origin: origin_tier,
+        confirm_misses: confirm.map_or(0, |c| c.flights - c.within_1_5deg),
         cost: if cost.is_finite() { cost } else { f64::MAX },
         err: val.mean_err,
     }

@@ -327,3 +327,145 @@ fn evaluations_are_the_same_on_one_and_two_threads() {
     assert_eq!(format!("{v1:?}"), format!("{v2:?}"));
     assert_eq!(v1.flights as usize, set.len());
 }
+
+#[test]
+fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
+    use trainer::validation::confirmation_set;
+    let plain = Config::default();
+    assert!(confirmation_set(&plain).is_empty());
+    let cfg = Config {
+        validation_confirm: 96,
+        ..Config::default()
+    };
+    let (val, conf) = (validation_set(&cfg), confirmation_set(&cfg));
+    assert_eq!(val, validation_set(&plain), "the validation set moved");
+    assert_eq!(conf.len(), 96);
+    assert_eq!(conf, confirmation_set(&cfg), "not fixed");
+    for c in &conf {
+        assert!(val.iter().all(|v| v.state.x != c.state.x), "shared start");
+        assert!((-10.0..10.0).contains(&c.state.x));
+    }
+    // Without a validation set there is nothing to confirm.
+    let e = Config {
+        validation_starts: 0,
+        validation_confirm: 8,
+        ..Config::default()
+    }
+    .validate()
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("validation_confirm"), "{e}");
+}
+
+#[test]
+fn confirmation_misses_rank_the_networks_perfect_on_the_validation_set() {
+    use trainer::eval::{Flight, Precision};
+    use trainer::validation::{score, score_confirmed, ValidationSummary};
+    let flight = |x_t: f64, theta: f64, t: f64| Flight {
+        outcome: "landed".into(),
+        x_t,
+        theta_t_deg: theta,
+        t,
+        e: 1.0,
+        steps: 0,
+        precision: Precision::F64,
+        x0: 0.0,
+        theta0: 0.0,
+        rows: Vec::new(),
+    };
+    let summary = |flights: u32, ok: u32, mean_t: f64| ValidationSummary {
+        flights,
+        landed: flights,
+        within_1: ok,
+        within_1_5deg: ok,
+        within_0_1_1deg: 0,
+        mean_t,
+        mean_e: 1.0,
+        mean_err: 0.5,
+    };
+    let origin_ok = flight(100.0, 45.0, 120.0);
+    let origin_off = flight(100.5, 45.0, 120.0);
+    // Two networks perfect on 32 starts: the cheaper one confirms worse.
+    let lucky = score_confirmed(
+        &origin_ok,
+        &summary(32, 32, 115.0),
+        Some(&summary(96, 88, 116.0)),
+        false,
+    );
+    let sound = score_confirmed(
+        &origin_ok,
+        &summary(32, 32, 119.0),
+        Some(&summary(96, 95, 119.0)),
+        false,
+    );
+    assert!(sound < lucky, "{sound:?} {lucky:?}");
+    // Without a confirmation the cheaper one wins, as before.
+    assert!(
+        score(&origin_ok, &summary(32, 32, 115.0), false)
+            < score(&origin_ok, &summary(32, 32, 119.0), false)
+    );
+    // A validation miss still outweighs everything after it.
+    let missed = score(&origin_ok, &summary(32, 31, 100.0), false);
+    assert!(lucky < missed);
+    // The origin flight ranks before the confirmation (the paper's figure).
+    let off = score_confirmed(
+        &origin_off,
+        &summary(32, 32, 119.0),
+        Some(&summary(96, 96, 119.0)),
+        false,
+    );
+    assert!(lucky < off);
+    // Only a network with no validation miss is confirmed, and only with a
+    // confirmation set.
+    use trainer::validation::needs_confirmation;
+    assert!(needs_confirmation(&summary(32, 32, 1.0), 96));
+    assert!(!needs_confirmation(&summary(32, 31, 1.0), 96));
+    assert!(!needs_confirmation(&summary(32, 32, 1.0), 0));
+    assert!(!needs_confirmation(&summary(0, 0, 1.0), 96));
+    // A confirmation of nothing is no confirmation.
+    assert_eq!(
+        score(&origin_ok, &summary(32, 32, 115.0), false),
+        score_confirmed(&origin_ok, &summary(32, 32, 115.0), None, false)
+    );
+}
+
+#[test]
+fn a_run_with_a_confirmation_set_logs_and_reports_it() {
+    let d = tmp("confirm");
+    let cfg = d.join("tiny.toml");
+    std::fs::write(
+        &cfg,
+        "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\nvalidation_starts = 2\nvalidation_confirm = 6\n",
+    )
+    .unwrap();
+    let out = d.join("p.policy");
+    let run = d.join("run");
+    let o = glider(&[
+        "train",
+        "--config",
+        &s(&cfg),
+        "--steps",
+        "4000",
+        "--eval-every",
+        "1",
+        "--keep-best",
+        "--out",
+        &s(&out),
+        "--run-dir",
+        &s(&run),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows = trainer::study::read_evals(&run.join("evals.csv")).unwrap();
+    assert!(!rows.is_empty());
+    for r in &rows {
+        let perfect = r.val_flights > 0 && r.val_within_1_5deg == r.val_flights;
+        assert_eq!(r.conf_flights, if perfect { 6 } else { 0 }, "{r:?}");
+        assert!(r.conf_within_1_5deg <= r.conf_flights);
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.with_extension("json")).unwrap())
+            .unwrap();
+    assert_eq!(report["confirmation"]["flights"], 6);
+    assert_eq!(report["validation"]["flights"], 2);
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -151,6 +151,13 @@ pub struct EvalRow {
     /// Mean validation error ([`crate::validation::ValidationSummary::mean_err`]).
     #[serde(default, serialize_with = "display")]
     pub val_mean_err: f64,
+    /// Confirmation flights flown (0: none, the network was not perfect on
+    /// the validation set, or the run has no confirmation set).
+    #[serde(default)]
+    pub conf_flights: u32,
+    /// Of them, within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5°.
+    #[serde(default)]
+    pub conf_within_1_5deg: u32,
 }
 
 fn nan() -> f64 {
@@ -184,7 +191,21 @@ impl EvalRow {
             val_mean_t: val.mean_t,
             val_mean_e: val.mean_e,
             val_mean_err: val.mean_err,
+            conf_flights: 0,
+            conf_within_1_5deg: 0,
         }
+    }
+
+    /// The row with the confirmation flights' summary `conf`.
+    pub fn with_confirmation(
+        mut self,
+        conf: Option<&crate::validation::ValidationSummary>,
+    ) -> Self {
+        if let Some(c) = conf {
+            self.conf_flights = c.flights;
+            self.conf_within_1_5deg = c.within_1_5deg;
+        }
+        self
     }
 
     /// Whether it landed within `dx` of x_G and `dtheta_deg` of θ_G.
@@ -215,10 +236,14 @@ impl Row for EpisodeRow {
 impl Row for EvalRow {
     const HEADER: &'static str = "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,\
         val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,\
-        val_mean_E,val_mean_err";
-    /// Before the validation set (issue 12).
-    const LEGACY: &'static [&'static str] =
-        &["episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E"];
+        val_mean_E,val_mean_err,conf_flights,conf_within_1_5deg";
+    /// Before the validation set (issue 12); before the confirmation set.
+    const LEGACY: &'static [&'static str] = &[
+        "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E",
+        "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,\
+        val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,\
+        val_mean_E,val_mean_err",
+    ];
     fn episode(&self) -> u64 {
         self.episode
     }
@@ -366,6 +391,8 @@ mod tests {
             val_mean_t: 121.5,
             val_mean_e: f64::NAN,
             val_mean_err: 0.25,
+            conf_flights: 8,
+            conf_within_1_5deg: 7,
         };
         let mut log = Log::<EvalRow>::open(&p, None).unwrap();
         for e in 1..=4 {
@@ -376,7 +403,7 @@ mod tests {
         // The format-string layout: `{}` numbers, one decimal for wall_s.
         assert!(
             text.contains(
-                "\n2,20,3,1.3,landed,100.05,0.0000001,120,0.5,2,2,1,1,0,121.5,NaN,0.25\n"
+                "\n2,20,3,1.3,landed,100.05,0.0000001,120,0.5,2,2,1,1,0,121.5,NaN,0.25,8,7\n"
             ),
             "{text}"
         );
@@ -395,6 +422,16 @@ mod tests {
         std::fs::write(&p, "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n1,2,3,4.0,landed,100,45,120,1\n").unwrap();
         let old = read::<EvalRow>(&p).unwrap();
         assert_eq!((old[0].val_flights, old[0].val_mean_t.is_nan()), (0, true));
+        // And one from before the confirmation set.
+        std::fs::write(
+            &p,
+            "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,val_flights,val_landed,\
+             val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,val_mean_E,val_mean_err\n\
+             1,2,3,4.0,landed,100,45,120,1,32,32,32,31,20,120,50,0.3\n",
+        )
+        .unwrap();
+        let old = read::<EvalRow>(&p).unwrap();
+        assert_eq!((old[0].val_within_1_5deg, old[0].conf_flights), (31, 0));
         // Another header is refused.
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
         assert!(matches!(

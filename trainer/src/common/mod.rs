@@ -101,6 +101,9 @@ pub struct Shared {
     pub validation_starts: usize,
     /// Seed of the validation set.
     pub validation_seed: u64,
+    /// Starts of the confirmation set, flown for networks perfect on the
+    /// validation set ([`crate::validation`]; 0: none).
+    pub validation_confirm: usize,
     /// σ of the per-episode log-normal factors on Ψ ([`crate::randomize`]).
     pub randomize_model: f64,
 }
@@ -171,6 +174,20 @@ impl Shared {
                 crate::validation::MAX_VALIDATION_STARTS,
                 self.validation_starts
             ));
+        }
+        if self.validation_confirm > crate::validation::MAX_VALIDATION_STARTS {
+            return bad(format!(
+                "validation_confirm must be at most {}, got {}",
+                crate::validation::MAX_VALIDATION_STARTS,
+                self.validation_confirm
+            ));
+        }
+        if self.validation_confirm > 0 && self.validation_starts == 0 {
+            return bad(
+                "validation_confirm needs a validation set (validation_starts > 0): it confirms \
+                 the networks perfect on it"
+                    .into(),
+            );
         }
         if self.validation_seed == self.seed || self.validation_seed == crate::validation::TEST_SEED
         {

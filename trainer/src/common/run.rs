@@ -10,7 +10,10 @@ use crate::common::evaluate::{actor_spec, encode_spec, metadata, ActorNet};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
-use crate::validation::{score, validation_set, Score, ValidationStart, ValidationSummary};
+use crate::validation::{
+    confirmation_set, needs_confirmation, score_confirmed, validation_set, Score, ValidationStart,
+    ValidationSummary,
+};
 use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
@@ -101,7 +104,7 @@ pub struct RunInfo {
 }
 
 mod eval;
-pub use eval::{evaluate, fly_evaluation, test_figures, TestReport, TEST_FLIGHTS};
+pub use eval::{evaluate, fly_evaluation, fly_summary, test_figures, TestReport, TEST_FLIGHTS};
 
 /// The best periodic evaluation of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -364,6 +367,7 @@ impl<A: Algorithm> Run<A> {
         let ckpt = dir.join("checkpoint.bin");
         let shared = algo.config().shared();
         let vset = validation_set(algo.config());
+        let cset = confirmation_set(algo.config());
         // The evaluations' flights run on the run's threads (the result does
         // not depend on how many).
         let eval_pool = rayon::ThreadPoolBuilder::new()
@@ -425,9 +429,22 @@ impl<A: Algorithm> Run<A> {
                 let md = metadata(&algo);
                 let (f, val) =
                     eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
+                // A network perfect on the validation set is confirmed on
+                // the confirmation set (if the run has one).
+                let conf = if needs_confirmation(&val, cset.len()) {
+                    Some(eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &cset))?)
+                } else {
+                    None
+                };
                 let wall = wall0 + start.elapsed().as_secs_f64();
-                evals_csv.write(&EvalRow::of(&s, wall, &f, &val))?;
-                let sc = score(&f, &val, shared.objective == Objective::Energy);
+                evals_csv
+                    .write(&EvalRow::of(&s, wall, &f, &val).with_confirmation(conf.as_ref()))?;
+                let sc = score_confirmed(
+                    &f,
+                    &val,
+                    conf.as_ref(),
+                    shared.objective == Objective::Energy,
+                );
                 if info.best.as_ref().map_or(true, |b| sc < b.score) {
                     if info.keep_best {
                         algo.save(&dir.join("best.bin"))?;
@@ -482,6 +499,9 @@ struct Report<'a, C> {
     eval_f32: &'a Flight,
     /// The exported network on the validation set (f64 body).
     validation: ValidationSummary,
+    /// The exported network on the confirmation set, if the run has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    confirmation: Option<ValidationSummary>,
     /// The exported network on the test set.
     test: &'a TestReport,
 }
@@ -503,6 +523,19 @@ fn export<A: Algorithm>(
         }
     };
     let (eval_f64, validation) = evaluate(&exported, Precision::F64, vset)?;
+    let cset = confirmation_set(exported.config());
+    let confirmation = if cset.is_empty() {
+        None
+    } else {
+        let actor = exported.actor().ok_or(EvalError::Untrained)?;
+        let net = ActorNet::new(&actor)?;
+        Some(fly_summary(
+            &net,
+            &metadata(&exported),
+            Precision::F64,
+            &cset,
+        )?)
+    };
     let (eval_f32, _) = evaluate(&exported, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
@@ -528,6 +561,7 @@ fn export<A: Algorithm>(
         eval_f64: &eval_f64,
         eval_f32: &eval_f32,
         validation,
+        confirmation,
         test: &test,
     };
     write_json(&info.out.with_extension("json"), &report)?;

@@ -68,6 +68,10 @@ pub struct Config {
     /// Seed of the validation set (2,000,003; not the training seed nor
     /// [`crate::validation::TEST_SEED`]).
     pub validation_seed: u64,
+    /// Starts of a second, disjoint set flown only for networks perfect on
+    /// the validation set, whose misses then rank them (0: none;
+    /// [`crate::validation`]).
+    pub validation_confirm: usize,
     /// σ of the log-normal factor on each parameter of Ψ drawn for every
     /// training episode (`--randomize-model`; [`crate::randomize`]); also the
     /// validation flights' model (0: the nominal model).
@@ -101,6 +105,7 @@ impl Default for Config {
             checkpoint_every: 200,
             validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
             validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            validation_confirm: 0,
             randomize_model: 0.0,
         }
     }
@@ -120,6 +125,7 @@ impl AlgoConfig for Config {
             warmup_steps: self.warmup_steps,
             validation_starts: self.validation_starts,
             validation_seed: self.validation_seed,
+            validation_confirm: self.validation_confirm,
             randomize_model: self.randomize_model,
         }
     }
@@ -136,6 +142,7 @@ impl AlgoConfig for Config {
         self.warmup_steps = s.warmup_steps;
         self.validation_starts = s.validation_starts;
         self.validation_seed = s.validation_seed;
+        self.validation_confirm = s.validation_confirm;
         self.randomize_model = s.randomize_model;
     }
 

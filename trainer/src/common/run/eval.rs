@@ -60,6 +60,31 @@ pub fn fly_evaluation(
     Ok((origin, ValidationSummary::of(&val)))
 }
 
+/// The summary of `net`'s flights from the starts of `set` (the
+/// confirmation set), in parallel as in [`fly_evaluation`].
+///
+/// # Errors
+/// A flight that cannot be flown at all.
+pub fn fly_summary(
+    net: &ActorNet,
+    md: &policy_runtime::Metadata,
+    precision: Precision,
+    set: &[ValidationStart],
+) -> Result<ValidationSummary, EvalError> {
+    use rayon::prelude::*;
+    let flights: Vec<Result<Option<Flight>, EvalError>> = set
+        .par_iter()
+        .map(|v| {
+            let mut n = net.clone();
+            let mut pilot = |s: &glider_core::State<f32>| n.torque(s);
+            fly_set_with(&mut pilot, md, std::slice::from_ref(v), precision)
+                .map(|mut f| f.pop().flatten())
+        })
+        .collect();
+    let flights: Vec<Option<Flight>> = flights.into_iter().collect::<Result<_, _>>()?;
+    Ok(ValidationSummary::of(&flights))
+}
+
 /// The test set's figures of the policy in `bytes`: the flights of
 /// `glider robustness --starts train --sigma 0 --flights 1000` (seed
 /// [`TEST_SEED`]), disjoint from the validation set.
