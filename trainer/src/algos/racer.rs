@@ -18,7 +18,7 @@
 //!    training starts (after [`Config::warmup_steps`] random-policy steps),
 //!    then frozen. Rewards are divided by √(mean r²) over the memory.
 //! 3. **Q.** Q(s, a) = V(s) − ½·P(s)·((a − m)² − σ²), P = pos(l) > 0: a
-//!    quadratic advantage centred on the mean, so E_π[Q] = V.
+//!    quadratic advantage centred on the mean, so E_π(Q) = V.
 //! 4. **Retrace** ([`loss::retrace`]; γ = [`Config::gamma`]): Q_ret(t) =
 //!    r_t + γ·V(s_{t+1}) + γ·min(1, ρ_{t+1})·(Q_ret(t+1) − Q(s_{t+1}, a_{t+1}));
 //!    after a terminal state the bootstrap is 0, after a truncation V(s_T).
@@ -38,6 +38,11 @@
 //! threads (kept for the whole run in a [`crate::pool::SpinPool`]); each
 //! computes its part of the gradient, and the parts are summed in thread
 //! order, so a seed and a thread count give the same bits on every run.
+//! With [`Config::lockstep`] the second thread instead takes the
+//! environment step and the previous batch's Retrace refresh beside the
+//! gradient step, with a share of the batch (`racer/lockstep.rs`; the same
+//! bits for 1 or 2 threads). The batch itself (samples copied out of the
+//! memory, the gradient of a part, the refresh) is `racer/batch.rs`.
 
 mod batch;
 pub mod config;

@@ -18,9 +18,9 @@ pub struct RolloutStep {
     pub value: f64,
     /// The scaled reward r_t.
     pub reward: f64,
-    /// Advantage estimate Â_t (set by [`Rollout::finish`]).
+    /// Advantage estimate Â_t (set by [`Rollout::finish_episode`]).
     pub advantage: f64,
-    /// Value target Â_t + V_old(s_t) (set by [`Rollout::finish`]).
+    /// Value target Â_t + V_old(s_t) (set by [`Rollout::finish_episode`]).
     pub ret: f64,
 }
 

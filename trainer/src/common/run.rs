@@ -125,7 +125,7 @@ pub struct Fresh {
     pub out: Option<PathBuf>,
     /// Environment steps [default: [`DEFAULT_STEPS`]].
     pub steps: Option<u64>,
-    /// Run directory [default: `runs/<policy name>-s<seed>`].
+    /// Run directory (default: `runs/<policy name>-s<seed>`).
     pub run_dir: Option<PathBuf>,
     /// Export the best evaluation instead of the last network.
     pub keep_best: bool,
