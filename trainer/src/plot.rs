@@ -1,4 +1,4 @@
-//! Figures, each as SVG or PNG by the output's extension ([`render`](crate::plot::render)): a
+//! Figures, each as SVG or PNG by the output's extension ([`render`](mod@render)): a
 //! flight (x–y path over the ground, angular velocity and torque against
 //! time), the paper's Fig. 2 picture of a flight ([`paper`]), a learning
 //! curve (training landings against episodes) and several learning curves.

@@ -6,7 +6,7 @@
 //! | [`memory`] | the episodic replay memory (Racer, NAF) |
 //! | [`rollout`] | the on-policy batch and GAE(λ) (PPO) |
 //! | [`standardize`] | the observation standardiser and the reward scale |
-//! | [`env`](crate::common::env) | one training flight in the environment: start, observation, action noise, step |
+//! | [`env`](mod@env) | one training flight in the environment: start, observation, action noise, step |
 //! | [`evaluate`] | the exported actor: policy file contents and deterministic flights through `policy-runtime`'s forward pass |
 //! | [`checkpoint`] | the checkpoint file: a header naming the algorithm, CRC, postcard body |
 //! | [`csvlog`] | the typed rows of `episodes.csv` and `evals.csv`, shared by writer and reader |
