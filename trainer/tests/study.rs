@@ -185,33 +185,6 @@ fn study_cli_median_json_svg() {
     assert!((l["last_within_1"].as_f64().unwrap() - 4.0 / 24.0).abs() < 1e-12);
     assert!(l["to_rolling_mean"].is_null());
     assert!(out.contains("16.7% of 24"), "{out}");
-    // Fig. 7, the first 20 episodes of each run on one axis.
-    let heat = json.with_extension("heat.svg");
-    let o = glider(&[
-        "study",
-        "--run",
-        s(&runs[0]),
-        "--run",
-        s(&runs[1]),
-        "--landings-svg",
-        s(&heat),
-        "--landings-episodes",
-        "20",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(&heat).unwrap();
-    assert!(text.contains("x_G") && text.contains("seed 2"));
-    let o = glider(&[
-        "study",
-        "--run",
-        s(&runs[0]),
-        "--landings-svg",
-        s(&heat),
-        "--landings-episodes",
-        "0",
-    ]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--landings-episodes"));
     // With a looser cost bound run 1 meets it at its first tolerance landing.
     let o = glider(&["study", "--run", s(&runs[0]), "--max-cost", "130"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("median time to it 50 s"));
@@ -270,6 +243,8 @@ fn landings_heat_map_is_drawn_and_refused_without_landings() {
         s(&svg),
         "--landings-block",
         "2",
+        "--landings-episodes",
+        "20",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&svg).unwrap();
@@ -282,14 +257,17 @@ fn landings_heat_map_is_drawn_and_refused_without_landings() {
     assert_eq!(text.matches("seed ").count(), 2, "two panels");
     let o = glider(&["study", "--run", s(&runs[0]), "--landings-svg", "x.pdf"]);
     assert_eq!(o.status.code(), Some(2));
-    let o = glider(&[
-        "study",
-        "--run",
-        s(&runs[0]),
-        "--landings-svg",
-        s(&svg),
-        "--landings-block",
-        "0",
-    ]);
-    assert_eq!(o.status.code(), Some(2));
+    for flag in ["--landings-block", "--landings-episodes"] {
+        let o = glider(&[
+            "study",
+            "--run",
+            s(&runs[0]),
+            "--landings-svg",
+            s(&svg),
+            flag,
+            "0",
+        ]);
+        assert_eq!(o.status.code(), Some(2));
+        assert!(String::from_utf8_lossy(&o.stderr).contains(flag));
+    }
 }
