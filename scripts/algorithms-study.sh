@@ -12,6 +12,8 @@
 #   results/algorithms/OBJ.json        the same, machine-readable
 #   results/algorithms/OBJ-landings.svg  Fig. 7: per run, the training landings
 #                                      x_T in bins per 100 episodes, x_G marked
+#   results/algorithms/OBJ-landings-5000.svg  the same over the first 5000
+#                                      episodes of every run, bins of 50
 #   results/algorithms/runs/RUN/       each finished run's CSV logs, run.json
 #                                      and policy (what the study reads)
 # Run directories: runs/algorithms/OBJ-ALGO-sSEED (a killed study resumes
@@ -66,4 +68,6 @@ for OBJ in ${OBJECTIVES:-time}; do
   wait
   "$G" study "${RUNS[@]}" --json "$OUT/$OBJ.json" --landings-svg "$OUT/$OBJ-landings.svg" \
     --title "$OBJ-optimal, Racer / NAF / PPO, seeds 1-3" | tee "$OUT/$OBJ.md"
+  "$G" study "${RUNS[@]}" --landings-svg "$OUT/$OBJ-landings-5000.svg" \
+    --landings-episodes 5000 --landings-block 50 > /dev/null
 done
