@@ -314,10 +314,7 @@ pub fn summarize(
     let rows = read_episodes(&dir.join("episodes.csv"))?;
     let (episodes, curve) = curve_of(&rows, block);
     let landings = landing_stats(&rows, &evals, ROLLING_WINDOW, LAST_LANDINGS);
-    let cost = |r: &EvalRow| match cfg.objective {
-        Objective::Time => r.t,
-        Objective::Energy => r.e,
-    };
+    let cost = |r: &EvalRow| r.cost(cfg.objective);
     let within: Vec<&EvalRow> = evals
         .iter()
         .filter(|r| r.lands_within(figure.dx, figure.dtheta_deg))

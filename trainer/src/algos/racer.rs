@@ -208,9 +208,7 @@ impl Racer {
     /// that m is, bit for bit, the exported policy's action for this
     /// observation.
     pub fn outputs(&self, obs: &[f32; N_FEATURES]) -> Option<[f32; N_OUTPUTS]> {
-        let norm = self.norm.as_ref()?;
-        let x = self.net.forward_one(&norm.apply(obs));
-        Some([x[OUT_V], x[OUT_L], x[OUT_M]])
+        lockstep::outputs_of(&self.net, self.norm.as_ref(), obs)
     }
 
     /// Gradient parts per step: one per thread, or the lockstep schedule's
@@ -322,15 +320,14 @@ impl Racer {
             }
         } else {
             let pool = self.pool(n_threads)?;
-            let chunk = b.div_ceil(n_threads);
+            let bounds = part_bounds(b, n_threads, None);
             let net = &self.net;
             let batch = &self.batch;
             let slots: Vec<std::sync::Mutex<&mut Worker>> =
                 self.workers.iter_mut().map(std::sync::Mutex::new).collect();
             // A panic in a worker is a bug; `run` passes it on.
             pool.run(&|i| {
-                let lo = (i * chunk).min(b);
-                let hi = ((i + 1) * chunk).min(b);
+                let (lo, hi) = bounds[i];
                 let mut w = slots[i].lock().unwrap_or_else(|e| e.into_inner());
                 part_gradient(net, k, &mut w, &batch[lo..hi]);
             });
@@ -499,6 +496,7 @@ impl Algorithm for Racer {
         };
         self.finish_episode(flight, st, outcome)
     }
+
     fn counters(&self) -> Counters {
         Counters {
             episodes: self.episodes,

@@ -171,28 +171,17 @@ pub fn run(a: StudyArgs) -> Result<()> {
                 .iter()
                 .map(|r| r.landings.to_rolling_mean.map(|h| h.wall_s))
                 .collect();
-            let mut shares: Vec<f64> = of
+            let shares: Vec<Option<f64>> = of
                 .iter()
-                .map(|r| r.landings.last_within_1.unwrap_or(0.0))
+                .map(|r| Some(r.landings.last_within_1.unwrap_or(0.0)))
                 .collect();
-            shares.sort_by(f64::total_cmp);
-            let share = if shares.is_empty() {
-                f64::NAN
-            } else if shares.len() % 2 == 1 {
-                shares[shares.len() / 2]
-            } else {
-                0.5 * (shares[shares.len() / 2 - 1] + shares[shares.len() / 2])
-            };
+            let share = median_or_never(&shares).unwrap_or(f64::NAN);
             let within = of.iter().filter(|r| r.best.is_some()).count();
             let objective = of[0].objective;
-            let cost = |b: &trainer::study::EvalRow| match objective {
-                glider_core::Objective::Time => b.t,
-                glider_core::Objective::Energy => b.e,
-            };
             let least = of
                 .iter()
                 .filter_map(|r| r.best.as_ref())
-                .min_by(|a, b| cost(a).total_cmp(&cost(b)))
+                .min_by(|a, b| a.cost(objective).total_cmp(&b.cost(objective)))
                 .map_or_else(
                     || "—".to_string(),
                     |b| {

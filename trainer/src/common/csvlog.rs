@@ -208,6 +208,14 @@ impl EvalRow {
         self
     }
 
+    /// The origin flight's cost under `objective`: T or E.
+    pub fn cost(&self, objective: glider_core::Objective) -> f64 {
+        match objective {
+            glider_core::Objective::Time => self.t,
+            glider_core::Objective::Energy => self.e,
+        }
+    }
+
     /// Whether it landed within `dx` of x_G and `dtheta_deg` of θ_G.
     pub fn lands_within(&self, dx: f64, dtheta_deg: f64) -> bool {
         self.outcome == glider_core::Outcome::Landed.name()

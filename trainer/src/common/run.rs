@@ -6,7 +6,7 @@
 //! thin layer over [`Run`].
 
 use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
-use crate::common::evaluate::{actor_spec, encode_spec, metadata, ActorNet};
+use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
@@ -104,7 +104,9 @@ pub struct RunInfo {
 }
 
 mod eval;
-pub use eval::{evaluate, fly_evaluation, fly_summary, test_figures, TestReport, TEST_FLIGHTS};
+pub use eval::{
+    actor_net, evaluate, fly_evaluation, fly_summary, test_figures, TestReport, TEST_FLIGHTS,
+};
 
 /// The best periodic evaluation of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -424,9 +426,7 @@ impl<A: Algorithm> Run<A> {
                 }
             }
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
-                let actor = algo.actor().ok_or(EvalError::Untrained)?;
-                let net = ActorNet::new(&actor)?;
-                let md = metadata(&algo);
+                let (net, md) = actor_net(&algo)?;
                 let (f, val) =
                     eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
                 // A network perfect on the validation set is confirmed on
@@ -527,14 +527,8 @@ fn export<A: Algorithm>(
     let confirmation = if cset.is_empty() {
         None
     } else {
-        let actor = exported.actor().ok_or(EvalError::Untrained)?;
-        let net = ActorNet::new(&actor)?;
-        Some(fly_summary(
-            &net,
-            &metadata(&exported),
-            Precision::F64,
-            &cset,
-        )?)
+        let (net, md) = actor_net(&exported)?;
+        Some(fly_summary(&net, &md, Precision::F64, &cset)?)
     };
     let (eval_f32, _) = evaluate(&exported, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;

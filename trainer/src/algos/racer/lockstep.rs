@@ -24,7 +24,9 @@
 //! An episode ends with its last tick's refresh done serially, so a
 //! checkpoint (between episodes) holds no pipeline state and resume is exact.
 
-use super::{part_gradient, refresh_sampled, Racer, StoredEpisode, Worker, OUT_L, OUT_M, OUT_V};
+use super::{
+    part_gradient, refresh_sampled, Racer, StoredEpisode, Worker, N_OUTPUTS, OUT_L, OUT_M, OUT_V,
+};
 use crate::common::env::{is_terminal, Flight};
 use crate::common::net::Mlp;
 use crate::common::standardize::Standardizer;
@@ -39,7 +41,7 @@ pub(super) fn outputs_of(
     net: &Mlp,
     norm: Option<&Standardizer>,
     obs: &[f32; N_FEATURES],
-) -> Option<[f32; 3]> {
+) -> Option<[f32; N_OUTPUTS]> {
     let x = net.forward_one(&norm?.apply(obs));
     Some([x[OUT_V], x[OUT_L], x[OUT_M]])
 }
@@ -219,8 +221,13 @@ impl Racer {
                 break o;
             }
         };
-        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
-        refresh_sampled(&mut self.memory, &mut pending, scale, gamma, lambda);
+        refresh_sampled(
+            &mut self.memory,
+            &mut pending,
+            self.reward_scale,
+            gamma,
+            lambda,
+        );
         self.finish_episode(flight, st, outcome)
     }
 }

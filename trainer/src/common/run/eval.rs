@@ -8,11 +8,23 @@ use crate::common::Algorithm;
 use crate::eval::{EvalError, Flight, Precision};
 use crate::robustness::report::{summarise, ConditionSummary};
 use crate::validation::{fly_set_with, ValidationStart, ValidationSummary, TEST_SEED};
+use policy_runtime::Metadata;
 use serde::Serialize;
 
 /// Flights of the test set flown for the JSON report (the flights of
 /// `glider robustness --starts train --sigma 0 --flights 1000`).
 pub const TEST_FLIGHTS: u64 = 1000;
+
+/// The runtime form of `algo`'s current network (its actor) and the
+/// metadata its policy file would carry: what every evaluation flies.
+///
+/// # Errors
+/// [`EvalError::Untrained`] before training starts; parameters a policy
+/// file may not hold.
+pub fn actor_net<A: Algorithm>(algo: &A) -> Result<(ActorNet, Metadata), EvalError> {
+    let actor = algo.actor().ok_or(EvalError::Untrained)?;
+    Ok((ActorNet::new(&actor)?, metadata(algo)))
+}
 
 /// The origin flight and the validation flights of `algo`'s current
 /// network, flown through the runtime's forward pass on the actor directly.
@@ -24,40 +36,29 @@ pub fn evaluate<A: Algorithm>(
     precision: Precision,
     set: &[ValidationStart],
 ) -> Result<(Flight, ValidationSummary), EvalError> {
-    let actor = algo.actor().ok_or(EvalError::Untrained)?;
-    let net = ActorNet::new(&actor)?;
-    fly_evaluation(&net, &metadata(algo), precision, set)
+    let (net, md) = actor_net(algo)?;
+    fly_evaluation(&net, &md, precision, set)
 }
 
-/// The flights of [`evaluate`] for the runtime form of the network.
+/// The flights of [`evaluate`] for the runtime form of the network: the
+/// origin flight beside the set's, on rayon's current pool.
 ///
 /// # Errors
-/// A flight that cannot be flown at all.
+/// A flight that cannot be flown at all (the origin flight's error first).
 pub fn fly_evaluation(
     net: &ActorNet,
-    md: &policy_runtime::Metadata,
+    md: &Metadata,
     precision: Precision,
     set: &[ValidationStart],
 ) -> Result<(Flight, ValidationSummary), EvalError> {
-    use rayon::prelude::*;
-    // The origin flight (index 0) and the set's, each with its own copy of
-    // the network, on rayon's current pool; collected in order, so that
-    // neither the result nor the first error depends on the pool's size.
-    let mut flights: Vec<Result<Option<Flight>, EvalError>> = (0..=set.len())
-        .into_par_iter()
-        .map(|i| {
+    let (origin, flights) = rayon::join(
+        || {
             let mut n = net.clone();
-            let mut pilot = |s: &glider_core::State<f32>| n.torque(s);
-            if i == 0 {
-                return crate::eval::fly_with(&mut pilot, md, 0.0, 0.0, precision).map(Some);
-            }
-            let one = std::slice::from_ref(&set[i - 1]);
-            fly_set_with(&mut pilot, md, one, precision).map(|mut v| v.pop().flatten())
-        })
-        .collect();
-    let origin = flights.remove(0)?.ok_or(EvalError::Untrained)?;
-    let val: Vec<Option<Flight>> = flights.into_iter().collect::<Result<_, _>>()?;
-    Ok((origin, ValidationSummary::of(&val)))
+            crate::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
+        },
+        || fly_each(net, md, precision, set),
+    );
+    Ok((origin?, ValidationSummary::of(&flights?)))
 }
 
 /// The summary of `net`'s flights from the starts of `set` (the
@@ -67,22 +68,32 @@ pub fn fly_evaluation(
 /// A flight that cannot be flown at all.
 pub fn fly_summary(
     net: &ActorNet,
-    md: &policy_runtime::Metadata,
+    md: &Metadata,
     precision: Precision,
     set: &[ValidationStart],
 ) -> Result<ValidationSummary, EvalError> {
+    Ok(ValidationSummary::of(&fly_each(net, md, precision, set)?))
+}
+
+/// [`fly_set_with`] of `net` over `set`, each flight with its own copy of
+/// the network on rayon's current pool, collected in order: neither the
+/// flights nor the first error depend on the pool's size.
+fn fly_each(
+    net: &ActorNet,
+    md: &Metadata,
+    precision: Precision,
+    set: &[ValidationStart],
+) -> Result<Vec<Option<Flight>>, EvalError> {
     use rayon::prelude::*;
     let flights: Vec<Result<Option<Flight>, EvalError>> = set
         .par_iter()
         .map(|v| {
             let mut n = net.clone();
-            let mut pilot = |s: &glider_core::State<f32>| n.torque(s);
-            fly_set_with(&mut pilot, md, std::slice::from_ref(v), precision)
+            fly_set_with(&mut |s| n.torque(s), md, std::slice::from_ref(v), precision)
                 .map(|mut f| f.pop().flatten())
         })
         .collect();
-    let flights: Vec<Option<Flight>> = flights.into_iter().collect::<Result<_, _>>()?;
-    Ok(ValidationSummary::of(&flights))
+    flights.into_iter().collect()
 }
 
 /// The test set's figures of the policy in `bytes`: the flights of
