@@ -47,7 +47,7 @@ pub struct TrainArgs {
     /// Environment steps to train for, in total across resumes [default: 3,600,000].
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Run directory [default: runs/<policy name>-s<seed>].
+    /// Run directory [default: `runs/<policy name>-s<seed>`].
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
