@@ -522,15 +522,15 @@ fn export<A: Algorithm>(
             (last, e)
         }
     };
-    let (eval_f64, validation) = evaluate(&exported, Precision::F64, vset)?;
+    let (net, md) = actor_net(&exported)?;
+    let (eval_f64, validation) = fly_evaluation(&net, &md, Precision::F64, vset)?;
     let cset = confirmation_set(exported.config());
     let confirmation = if cset.is_empty() {
         None
     } else {
-        let (net, md) = actor_net(&exported)?;
         Some(fly_summary(&net, &md, Precision::F64, &cset)?)
     };
-    let (eval_f32, _) = evaluate(&exported, Precision::F32, &[])?;
+    let (eval_f32, _) = fly_evaluation(&net, &md, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
     let test = test_figures(bytes.as_bytes())?;
