@@ -6,8 +6,10 @@
 # JOBS runs at a time (default 1: each run has the whole 2-core machine and
 # `threads` of its config, e.g. 2); `glider study` per objective then gives
 # the first evaluation within tolerance, at the figure (T ≤ 121 / E ≤ 4.5)
-# and at the stricter figure (T ≤ 116 / E ≤ 0.7), and the best flight:
-#   results/speed/NAME/OBJ.md, OBJ.json, OBJ-strict.md, OBJ-strict.json
+# at the stricter figure (T ≤ 116 / E ≤ 0.7), at the figure with all 32
+# validation flights perching too (--val-share 1), and the best flight:
+#   results/speed/NAME/OBJ.md, OBJ.json, OBJ-strict.md, OBJ-strict.json,
+#   OBJ-val.md, OBJ-val.json
 #   results/speed/NAME/runs/OBJ-sSEED/   config.toml, CSV logs, run.json,
 #                                        the policy and its report
 # Run directories: runs/speed/NAME/OBJ-sSEED (a killed study resumes them:
@@ -67,4 +69,6 @@ for OBJ in ${OBJECTIVES:-time energy}; do
     --title "$NAME: $OBJ-optimal, seeds 1-3" | tee "$OUT/$OBJ.md"
   "$G" study "${ARGS[@]}" --max-cost "$STRICT" --json "$OUT/$OBJ-strict.json" \
     | tee "$OUT/$OBJ-strict.md"
+  # The same figure with every validation flight perching (within 1 and 5°).
+  "$G" study "${ARGS[@]}" --val-share 1 --json "$OUT/$OBJ-val.json" | tee "$OUT/$OBJ-val.md"
 done

@@ -7,6 +7,9 @@
 //! origin that lands within the tolerance with a cost at most the bound. The
 //! median over runs counts a run that never reached it as infinitely slow, so
 //! a median is reported only when more than half of the runs reached it.
+//! With [`Figure::min_val_share`] above 0 an evaluation counts only if that
+//! share of its held-out validation flights perches too (within 1 and 5°),
+//! the criterion for "perches from any start".
 
 pub use crate::common::csvlog::EvalRow;
 use crate::common::csvlog::{self, EpisodeRow, LogError};
@@ -34,7 +37,9 @@ pub enum StudyError {
     },
 }
 
-/// A figure to reach: landing tolerance and a bound on the objective's cost.
+/// A figure to reach: landing tolerance and a bound on the objective's cost,
+/// of the origin flight, and optionally a share of the held-out validation
+/// flights that must perch as well.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Figure {
     /// Largest |x_T − 100|.
@@ -43,6 +48,11 @@ pub struct Figure {
     pub dtheta_deg: f64,
     /// Largest T (time objective) or E (energy objective).
     pub max_cost: f64,
+    /// Least share (0 to 1) of the evaluation's validation flights that land
+    /// within |x_T − 100| ≤ 1 and |θ_T − 45°| ≤ 5° (`val_within_1_5deg`);
+    /// 0 checks the origin flight only. An evaluation without validation
+    /// flights (logs from before the validation set) meets only 0.
+    pub min_val_share: f64,
 }
 
 impl Figure {
@@ -56,7 +66,21 @@ impl Figure {
                 Objective::Time => 121.0,
                 Objective::Energy => 4.5,
             },
+            min_val_share: 0.0,
         }
+    }
+
+    /// Whether evaluation `r` lands within the tolerance and meets the
+    /// validation share (its cost is not checked).
+    pub fn lands(&self, r: &EvalRow) -> bool {
+        if !r.lands_within(self.dx, self.dtheta_deg) {
+            return false;
+        }
+        if self.min_val_share <= 0.0 {
+            return true;
+        }
+        r.val_flights > 0
+            && f64::from(r.val_within_1_5deg) >= self.min_val_share * f64::from(r.val_flights)
     }
 }
 
@@ -90,11 +114,13 @@ pub struct RunSummary {
     pub episodes: u64,
     /// Wall-clock of the last evaluation.
     pub wall_s: f64,
-    /// First evaluation landing within the tolerance.
+    /// First evaluation landing within the tolerance (and meeting the
+    /// validation share, [`Figure::lands`]).
     pub first_landing: Option<EvalRow>,
     /// First evaluation meeting the whole figure.
     pub first_figure: Option<EvalRow>,
-    /// Least-cost evaluation within the tolerance.
+    /// Least-cost evaluation within the tolerance (and meeting the
+    /// validation share).
     pub best: Option<EvalRow>,
     /// Learning curve in blocks of episodes.
     pub curve: Vec<CurvePoint>,
@@ -315,10 +341,7 @@ pub fn summarize(
     let (episodes, curve) = curve_of(&rows, block);
     let landings = landing_stats(&rows, &evals, ROLLING_WINDOW, LAST_LANDINGS);
     let cost = |r: &EvalRow| r.cost(cfg.objective);
-    let within: Vec<&EvalRow> = evals
-        .iter()
-        .filter(|r| r.lands_within(figure.dx, figure.dtheta_deg))
-        .collect();
+    let within: Vec<&EvalRow> = evals.iter().filter(|r| figure.lands(r)).collect();
     let first_landing = within.first().map(|r| (*r).clone());
     let first_figure = within
         .iter()

@@ -90,7 +90,8 @@ fn first_hits_best_and_curve() {
         Figure {
             dx: 0.1,
             dtheta_deg: 1.0,
-            max_cost: 121.0
+            max_cost: 121.0,
+            min_val_share: 0.0,
         }
     );
     assert_eq!(s.seed, 1);
@@ -131,6 +132,74 @@ fn first_hits_best_and_curve() {
     let s = summarize(&e, Figure::for_objective, 10).unwrap();
     assert_eq!(s.figure.max_cost, 4.5);
     assert_eq!(s.first_figure.unwrap().episode, 20);
+}
+
+/// A run whose evaluations carry validation counts: the origin flight meets
+/// the time figure from episode 10 on, but only at episode 30 do all 32
+/// validation flights perch (28 of 32 at 20, none flown at 10).
+fn validated_run(tag: &str) -> PathBuf {
+    let d = run_dir(&format!("{tag}-val"), "time", 5, &[]);
+    let mut s = String::from(
+        "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E,\
+         val_flights,val_landed,val_within_1,val_within_1_5deg,val_within_0.1_1deg,val_mean_T,\
+         val_mean_E,val_mean_err,conf_flights,conf_within_1_5deg\n",
+    );
+    for (ep, wall, flights, ok, t) in [
+        (10u64, 10.0, 0u32, 0u32, 120.0),
+        (20, 20.0, 32, 28, 119.0),
+        (30, 30.0, 32, 32, 120.5),
+        (40, 40.0, 32, 31, 118.0),
+    ] {
+        s += &format!(
+            "{ep},{},{},{wall},landed,100.0,45.0,{t},9.0,{flights},{flights},{ok},{ok},{ok},{t},9.0,0.1,0,0\n",
+            ep * 200,
+            ep * 190
+        );
+    }
+    std::fs::write(d.join("evals.csv"), s).unwrap();
+    d
+}
+
+#[test]
+fn validation_share_delays_the_figure() {
+    let d = validated_run("share");
+    let origin = summarize(&d, Figure::for_objective, 10).unwrap();
+    assert_eq!(origin.first_figure.unwrap().episode, 10);
+    assert_eq!(origin.best.unwrap().t, 118.0);
+    let with = |share| {
+        summarize(
+            &d,
+            |o| Figure {
+                min_val_share: share,
+                ..Figure::for_objective(o)
+            },
+            10,
+        )
+        .unwrap()
+    };
+    // All validation flights: only episode 30 (and the evaluation without
+    // validation flights never counts).
+    let all = with(1.0);
+    assert_eq!(all.first_landing.as_ref().unwrap().episode, 30);
+    assert_eq!(all.first_figure.as_ref().unwrap().episode, 30);
+    assert_eq!(all.best.as_ref().unwrap().t, 120.5);
+    // 28 of 32 = 87.5 % suffices for 0.85 (exactly at the share counts:
+    // 31/32 for 31/32).
+    assert_eq!(with(0.85).first_figure.unwrap().episode, 20);
+    assert_eq!(with(31.0 / 32.0).best.unwrap().t, 118.0);
+    // The CLI: flag, report line, refusal of a share outside [0, 1].
+    let o = glider(&["study", "--run", s(&d), "--val-share", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("median time to it 30 s") && out.contains("100% of its validation flights"),
+        "{out}"
+    );
+    for bad in ["1.5", "-0.1", "NaN"] {
+        let o = glider(&["study", "--run", s(&d), "--val-share", bad]);
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("--val-share must be between 0 and 1"));
+    }
 }
 
 fn glider(args: &[&str]) -> std::process::Output {

@@ -28,6 +28,16 @@ pub struct StudyArgs {
     /// Largest cost (T or E) of the figure [default: 121 time, 4.5 energy].
     #[arg(long, allow_negative_numbers = true)]
     pub max_cost: Option<f64>,
+    /// Count an evaluation only if at least this share (0 to 1) of its
+    /// held-out validation flights land within 1 and 5° as well (1: all of
+    /// them); 0 checks the origin flight alone.
+    #[arg(
+        long,
+        default_value_t = 0.0,
+        allow_negative_numbers = true,
+        value_name = "SHARE"
+    )]
+    pub val_share: f64,
     /// Write the summary as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -90,6 +100,9 @@ pub fn run(a: StudyArgs) -> Result<()> {
     if a.max_cost.is_some_and(|c| !(c.is_finite() && c > 0.0)) {
         bail!("--max-cost must be finite and positive");
     }
+    if !(0.0..=1.0).contains(&a.val_share) {
+        bail!("--val-share must be between 0 and 1, got {}", a.val_share);
+    }
     if a.block == 0 {
         bail!("--block must be at least 1");
     }
@@ -99,6 +112,7 @@ pub fn run(a: StudyArgs) -> Result<()> {
             dx: a.dx,
             dtheta_deg: a.dtheta,
             max_cost: a.max_cost.unwrap_or(Figure::for_objective(o).max_cost),
+            min_val_share: a.val_share,
         };
         runs.push(summarize(d, figure, a.block).with_context(|| format!("run {}", d.display()))?);
     }
@@ -233,6 +247,13 @@ pub fn run(a: StudyArgs) -> Result<()> {
         runs.len(),
         fmt_opt(study.median_wall_s_to_landing, " s"),
     )?;
+    if a.val_share > 0.0 {
+        writeln!(
+            rep,
+            "(an evaluation counts only with at least {:.0}% of its validation flights within 1 and 5° too)",
+            100.0 * a.val_share
+        )?;
+    }
     writeln!(
         rep,
         "learning curves, mean |x_T - 100| of the stochastic training landings per {} episodes:",
