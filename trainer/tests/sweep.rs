@@ -191,6 +191,98 @@ fn plan_contents_and_cell_indexing() {
 }
 
 #[test]
+fn per_objective_configs() {
+    let d = tmp("objcfg");
+    let dir = d.join("p");
+    let common = d.join("common.toml");
+    let energy = d.join("energy.toml");
+    std::fs::write(&common, "hidden = [16, 16]\n").unwrap();
+    std::fs::write(&energy, "gamma = 0.99\nmemory_size = 131072\n").unwrap();
+    let args = |extra: &[&str]| {
+        let mut v = vec![
+            "sweep".to_string(),
+            "plan".into(),
+            "--dir".into(),
+            s(&dir),
+            "--rho".into(),
+            "100,200".into(),
+            "--beta".into(),
+            "0.1".into(),
+            "--steps".into(),
+            "50000".into(),
+        ];
+        v.extend(extra.iter().map(|a| a.to_string()));
+        v
+    };
+    let energy_only = args(&["--energy-config", &s(&energy)]);
+    let refs: Vec<&str> = energy_only.iter().map(String::as_str).collect();
+    ok(&refs);
+    let plan = Plan::load(&dir).unwrap();
+    // The time cells train with the defaults, the energy cells with their copy.
+    let config_of = |i: usize| {
+        trainer::sweep::plan::flag_value(&plan.cells[i].args, "--config").map(str::to_string)
+    };
+    assert_eq!(plan.cells[1].objective, Objective::Time);
+    assert_eq!(config_of(1), None);
+    assert_eq!(plan.cells[2].objective, Objective::Energy);
+    assert_eq!(config_of(2).as_deref(), Some("config-energy.toml"));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("config-energy.toml")).unwrap(),
+        "gamma = 0.99\nmemory_size = 131072\n"
+    );
+    assert!(!dir.join("config.toml").exists());
+    assert!(ok(&refs).contains("unchanged"));
+    // The same plan with another energy config is another plan.
+    std::fs::write(&energy, "gamma = 0.98\n").unwrap();
+    refused(
+        glider(&refs).output().unwrap(),
+        "holds another plan",
+    );
+    // A common config for the rest: the time cells take it, the energy
+    // cells keep their own.
+    std::fs::remove_dir_all(&dir).unwrap();
+    let both = args(&["--config", &s(&common), "--energy-config", &s(&energy)]);
+    let refs: Vec<&str> = both.iter().map(String::as_str).collect();
+    ok(&refs);
+    let plan = Plan::load(&dir).unwrap();
+    let config_of = |i: usize| {
+        trainer::sweep::plan::flag_value(&plan.cells[i].args, "--config").map(str::to_string)
+    };
+    assert_eq!(config_of(0).as_deref(), Some("config.toml"));
+    assert_eq!(config_of(3).as_deref(), Some("config-energy.toml"));
+    // A bad per-objective config is refused before anything is written.
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "gamma = 2.0\n").unwrap();
+    let other = d.join("q");
+    refused(
+        glider(&[
+            "sweep",
+            "plan",
+            "--dir",
+            &s(&other),
+            "--time-config",
+            &s(&bad),
+        ])
+        .output()
+        .unwrap(),
+        "bad.toml",
+    );
+    assert!(!other.exists());
+    // A hand-edited plan whose energy config leaves the sweep directory.
+    let text = std::fs::read_to_string(dir.join("plan.toml")).unwrap();
+    std::fs::write(
+        dir.join("plan.toml"),
+        text.replace(
+            "energy_config = \"config-energy.toml\"",
+            "energy_config = \"../energy.toml\"",
+        ),
+    )
+    .unwrap();
+    let e = Plan::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("energy_config"), "{e}");
+}
+
+#[test]
 fn bad_input_is_one_error_line_and_exit_2() {
     let d = tmp("bad");
     let nowhere = d.join("nothing");

@@ -3,12 +3,13 @@
 use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 use trainer::racer::Config;
 use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
 use trainer::sweep::plan::{
-    parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE,
+    parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE, ENERGY_CONFIG_FILE,
+    TIME_CONFIG_FILE,
 };
 use trainer::sweep::run::{run_all, RunOptions};
 use trainer::sweep::slurm::{write_scripts, SlurmOptions};
@@ -63,6 +64,15 @@ struct PlanArgs {
     /// A training config TOML for every cell (copied to DIR/config.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// A training config TOML for the time-optimal cells instead of
+    /// --config (copied to DIR/config-time.toml).
+    #[arg(long)]
+    time_config: Option<PathBuf>,
+    /// A training config TOML for the energy-optimal cells instead of
+    /// --config (copied to DIR/config-energy.toml), e.g. one with γ 0.99
+    /// and a 2^17 memory, with which the energy task's landings perch.
+    #[arg(long)]
+    energy_config: Option<PathBuf>,
     /// Pin the threads of every cell (else chosen when a cell starts).
     #[arg(long)]
     threads: Option<usize>,
@@ -163,38 +173,58 @@ fn plan(a: PlanArgs) -> Result<()> {
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
-    // The config is checked as `glider train` would, before anything is written.
-    let config_text = match &a.config {
-        Some(p) => Some(read_text(p, MAX_CONFIG_BYTES)?),
-        None => None,
+    // Each config is checked as `glider train` would, before anything is written.
+    let read_config = |p: &Option<PathBuf>| -> Result<Option<String>> {
+        let Some(p) = p else { return Ok(None) };
+        let text = read_text(p, MAX_CONFIG_BYTES)?;
+        let cfg: Config = toml::from_str(&text).map_err(|e: toml::de::Error| {
+            anyhow::anyhow!("config {}: {}", p.display(), e.message())
+        })?;
+        cfg.validate()
+            .with_context(|| format!("config {}", p.display()))?;
+        if let Some(s) = a.steps {
+            if s <= cfg.warmup_steps as u64 {
+                bail!(
+                    "--steps {s} is not more than warmup_steps ({}) of {}: training would not start",
+                    cfg.warmup_steps,
+                    p.display()
+                );
+            }
+        }
+        Ok(Some(text))
     };
-    let cfg: Config = match &config_text {
-        Some(t) => toml::from_str(t).map_err(|e: toml::de::Error| {
-            anyhow::anyhow!(
-                "config {}: {}",
-                a.config.as_deref().unwrap_or(Path::new("")).display(),
-                e.message()
-            )
-        })?,
-        None => Config::default(),
-    };
-    cfg.validate()?;
-    if let Some(s) = a.steps {
-        if s <= cfg.warmup_steps as u64 {
-            bail!(
-                "--steps {s} is not more than warmup_steps ({}): training would not start",
-                cfg.warmup_steps
-            );
+    let config_text = read_config(&a.config)?;
+    let time_text = read_config(&a.time_config)?;
+    let energy_text = read_config(&a.energy_config)?;
+    if config_text.is_none() && (time_text.is_none() || energy_text.is_none()) {
+        // Cells without a config of their own train with the defaults.
+        if let Some(s) = a.steps {
+            let warmup = Config::default().warmup_steps as u64;
+            if s <= warmup {
+                bail!("--steps {s} is not more than warmup_steps ({warmup}): training would not start");
+            }
+        }
+    }
+    let mut configs: Vec<(&str, &str)> = Vec::new();
+    for (file, text) in [
+        (CONFIG_FILE, &config_text),
+        (TIME_CONFIG_FILE, &time_text),
+        (ENERGY_CONFIG_FILE, &energy_text),
+    ] {
+        if let Some(t) = text {
+            configs.push((file, t));
         }
     }
     let budget = Budget {
         steps: a.steps,
         minutes: a.minutes,
         config: config_text.as_ref().map(|_| CONFIG_FILE.to_string()),
+        time_config: time_text.as_ref().map(|_| TIME_CONFIG_FILE.to_string()),
+        energy_config: energy_text.as_ref().map(|_| ENERGY_CONFIG_FILE.to_string()),
         threads: a.threads,
     };
     let plan = Plan::new(grid, budget)?;
-    let wrote = plan.write(&a.dir, config_text.as_deref())?;
+    let wrote = plan.write(&a.dir, &configs)?;
     writeln!(
         std::io::stdout(),
         "{}/plan.toml: {} cells{}",

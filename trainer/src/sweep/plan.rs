@@ -10,6 +10,10 @@ use std::path::{Component, Path};
 pub const PLAN_FILE: &str = "plan.toml";
 /// The config's copy inside the sweep directory (`--config`).
 pub const CONFIG_FILE: &str = "config.toml";
+/// The copy of the time-optimal cells' own config (`--time-config`).
+pub const TIME_CONFIG_FILE: &str = "config-time.toml";
+/// The copy of the energy-optimal cells' own config (`--energy-config`).
+pub const ENERGY_CONFIG_FILE: &str = "config-energy.toml";
 /// The version of the plan format this build reads and writes.
 pub const PLAN_VERSION: u32 = 1;
 /// The paper's density ratios ρ* (section 4, Fig. 3).
@@ -128,10 +132,30 @@ pub struct Budget {
     /// `glider sweep plan --config`), if set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub config: Option<String>,
+    /// The time-optimal cells' config instead of `config`, relative to the
+    /// sweep directory (a copy of `glider sweep plan --time-config`), if set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_config: Option<String>,
+    /// The energy-optimal cells' config instead of `config` (a copy of
+    /// `glider sweep plan --energy-config`), if set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub energy_config: Option<String>,
     /// Threads of every cell, if pinned at plan time (else chosen when a
     /// cell starts: cores / jobs locally, the CPUs of the Slurm task).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
+}
+
+impl Budget {
+    /// The config file of the cells of `objective`: its own if set, else
+    /// the common one.
+    pub fn config_for(&self, objective: Objective) -> Option<&String> {
+        match objective {
+            Objective::Time => self.time_config.as_ref(),
+            Objective::Energy => self.energy_config.as_ref(),
+        }
+        .or(self.config.as_ref())
+    }
 }
 
 /// One cell: a complete `glider train` invocation, run from the sweep
@@ -198,8 +222,8 @@ fn plain_relative(p: &str) -> bool {
 impl Plan {
     /// The plan of `grid` with `budget`: cell args `train --objective O
     /// --beta B --rho R --seed S --keep-best --run-dir cells/NAME --out
-    /// cells/NAME/NAME.policy [--steps N] [--minutes M] [--config
-    /// config.toml]`.
+    /// cells/NAME/NAME.policy [--steps N] [--minutes M] [--config C]`,
+    /// C the objective's config ([`Budget::config_for`]).
     ///
     /// # Errors
     /// A grid or budget that fails [`Plan::check`].
@@ -240,7 +264,7 @@ impl Plan {
                         if let Some(m) = budget.minutes {
                             args.extend(["--minutes".into(), m.to_string()]);
                         }
-                        if let Some(c) = &budget.config {
+                        if let Some(c) = budget.config_for(objective) {
                             args.extend(["--config".into(), c.clone()]);
                         }
                         cells.push(Cell {
@@ -298,11 +322,17 @@ impl Plan {
         if self.budget.threads == Some(0) {
             return bad("budget threads must be at least 1".into());
         }
-        if let Some(c) = &self.budget.config {
-            if !plain_relative(c) {
-                return bad(format!(
-                    "budget config {c:?} must be a relative path inside the sweep directory"
-                ));
+        for (what, c) in [
+            ("config", &self.budget.config),
+            ("time_config", &self.budget.time_config),
+            ("energy_config", &self.budget.energy_config),
+        ] {
+            if let Some(c) = c {
+                if !plain_relative(c) {
+                    return bad(format!(
+                        "budget {what} {c:?} must be a relative path inside the sweep directory"
+                    ));
+                }
             }
         }
         if self.cells.is_empty() {
@@ -417,22 +447,22 @@ impl Plan {
         ))
     }
 
-    /// Writes the plan into `dir` (created, with `dir/cells/`), after
-    /// `config` (a config file's text) as `dir/config.toml` if given. A
-    /// directory that already holds this very plan (and config) is left as
-    /// it is; one that holds another plan is refused.
+    /// Writes the plan into `dir` (created, with `dir/cells/`), after the
+    /// config files `configs` (file name inside `dir`, text), e.g.
+    /// ([`CONFIG_FILE`], a config's text). A directory that already holds
+    /// this very plan (and configs) is left as it is; one that holds
+    /// another plan is refused.
     ///
     /// Returns whether anything was written.
     ///
     /// # Errors
     /// Another plan or config in `dir`, I/O.
-    pub fn write(&self, dir: &Path, config: Option<&str>) -> Result<bool, SweepError> {
+    pub fn write(&self, dir: &Path, configs: &[(&str, &str)]) -> Result<bool, SweepError> {
         let text = self.to_toml()?;
         let path = dir.join(PLAN_FILE);
-        let cfg_path = dir.join(CONFIG_FILE);
         let same = |p: &Path, want: &str| std::fs::read_to_string(p).ok().as_deref() == Some(want);
         if path.exists() {
-            let cfg_ok = config.map_or(true, |c| same(&cfg_path, c));
+            let cfg_ok = configs.iter().all(|(f, c)| same(&dir.join(f), c));
             if same(&path, &text) && cfg_ok {
                 return Ok(false);
             }
@@ -441,7 +471,8 @@ impl Plan {
                 path.display()
             )));
         }
-        if let Some(c) = config {
+        for (f, c) in configs {
+            let cfg_path = dir.join(f);
             if cfg_path.exists() && !same(&cfg_path, c) {
                 return Err(SweepError::Invalid(format!(
                     "{} exists with other contents; choose another --dir or remove it",
@@ -451,7 +482,8 @@ impl Plan {
         }
         let cells = dir.join("cells");
         std::fs::create_dir_all(&cells).map_err(|e| SweepError::io(&cells, e))?;
-        if let Some(c) = config {
+        for (f, c) in configs {
+            let cfg_path = dir.join(f);
             write_atomic(&cfg_path, c.as_bytes()).map_err(|e| SweepError::io(&cfg_path, e))?;
         }
         write_atomic(&path, text.as_bytes()).map_err(|e| SweepError::io(&path, e))?;
