@@ -234,10 +234,7 @@ fn per_objective_configs() {
     assert!(ok(&refs).contains("unchanged"));
     // The same plan with another energy config is another plan.
     std::fs::write(&energy, "gamma = 0.98\n").unwrap();
-    refused(
-        glider(&refs).output().unwrap(),
-        "holds another plan",
-    );
+    refused(glider(&refs).output().unwrap(), "holds another plan");
     // A common config for the rest: the time cells take it, the energy
     // cells keep their own.
     std::fs::remove_dir_all(&dir).unwrap();
