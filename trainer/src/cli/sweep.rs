@@ -173,8 +173,10 @@ fn plan(a: PlanArgs) -> Result<()> {
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
-    // Each config is checked as `glider train` would, before anything is written.
-    let read_config = |p: &Option<PathBuf>| -> Result<Option<String>> {
+    // Each config is checked as `glider train` would, before anything is
+    // written; a cell without a config file of its own trains with the
+    // defaults.
+    let read_config = |p: &Option<PathBuf>| -> Result<Option<(String, Config)>> {
         let Some(p) = p else { return Ok(None) };
         let text = read_text(p, MAX_CONFIG_BYTES)?;
         let cfg: Config = toml::from_str(&text).map_err(|e: toml::de::Error| {
@@ -182,29 +184,29 @@ fn plan(a: PlanArgs) -> Result<()> {
         })?;
         cfg.validate()
             .with_context(|| format!("config {}", p.display()))?;
-        if let Some(s) = a.steps {
+        Ok(Some((text, cfg)))
+    };
+    let common = read_config(&a.config)?;
+    let time = read_config(&a.time_config)?;
+    let energy = read_config(&a.energy_config)?;
+    if let Some(s) = a.steps {
+        let default = Config::default();
+        for own in [&time, &energy] {
+            let cfg = own
+                .as_ref()
+                .or(common.as_ref())
+                .map_or(&default, |(_, c)| c);
             if s <= cfg.warmup_steps as u64 {
                 bail!(
-                    "--steps {s} is not more than warmup_steps ({}) of {}: training would not start",
-                    cfg.warmup_steps,
-                    p.display()
+                    "--steps {s} is not more than warmup_steps ({}): training would not start",
+                    cfg.warmup_steps
                 );
             }
         }
-        Ok(Some(text))
-    };
-    let config_text = read_config(&a.config)?;
-    let time_text = read_config(&a.time_config)?;
-    let energy_text = read_config(&a.energy_config)?;
-    if config_text.is_none() && (time_text.is_none() || energy_text.is_none()) {
-        // Cells without a config of their own train with the defaults.
-        if let Some(s) = a.steps {
-            let warmup = Config::default().warmup_steps as u64;
-            if s <= warmup {
-                bail!("--steps {s} is not more than warmup_steps ({warmup}): training would not start");
-            }
-        }
     }
+    let config_text = common.map(|(t, _)| t);
+    let time_text = time.map(|(t, _)| t);
+    let energy_text = energy.map(|(t, _)| t);
     let mut configs: Vec<(&str, &str)> = Vec::new();
     for (file, text) in [
         (CONFIG_FILE, &config_text),
