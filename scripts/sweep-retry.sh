@@ -12,14 +12,18 @@
 # time cells with $TIME_CONFIG (default results/speed/configs/mem16.toml: a
 # 2^16 memory, with which the landing tolerance came sooner in the speed
 # study), energy cells with $ENERGY_CONFIG (default the sweep's,
-# results/validation/energy.toml). Name cells as arguments to retry only
-# those (e.g. 000-time-b0.025-r25-s1); with none, every failing cell.
+# results/validation/energy.toml). $INIT_POLICY (unset: a random network)
+# starts every retried cell from that policy file (`glider train
+# --init-policy`), e.g. the neighbouring body's that succeeded. Name cells
+# as arguments to retry only those (e.g. 000-time-b0.025-r25-s1); with
+# none, every failing cell.
 #
 # Resumable like the sweep: run it again with the same settings and the
 # finished retries are skipped, started ones resume from their checkpoints.
 #
 # Usage: [SWEEP=D] [OUT=D] [STEPS=N] [SEED=S] [JOBS=J] [THREADS=T]
-#        [TIME_CONFIG=F] [ENERGY_CONFIG=F] scripts/sweep-retry.sh [CELL...]
+#        [TIME_CONFIG=F] [ENERGY_CONFIG=F] [INIT_POLICY=F]
+#        scripts/sweep-retry.sh [CELL...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SWEEP=${SWEEP:-results/sweep}
@@ -30,6 +34,8 @@ JOBS=${JOBS:-2}
 THREADS=${THREADS:-1}
 TIME_CONFIG=${TIME_CONFIG:-results/speed/configs/mem16.toml}
 ENERGY_CONFIG=${ENERGY_CONFIG:-results/validation/energy.toml}
+init=()
+[[ -n ${INIT_POLICY:-} ]] && init=(--init-policy "$INIT_POLICY")
 [[ -f $SWEEP/summary.json ]] || {
   echo "error: $SWEEP/summary.json not found: run glider sweep collect --dir $SWEEP first" >&2
   exit 2
@@ -59,7 +65,7 @@ while read -r name obj beta rho; do
   cfg=$TIME_CONFIG
   [[ $obj == energy ]] && cfg=$ENERGY_CONFIG
   "$G" sweep plan --dir "$d" --objectives "$obj" --beta "$beta" --rho "$rho" \
-    --seeds "$SEED" --steps "$STEPS" --config "$cfg" --threads "$THREADS"
+    --seeds "$SEED" --steps "$STEPS" --config "$cfg" --threads "$THREADS" "${init[@]}"
   dirs+=("$d")
 done <<<"$cells"
 status=0

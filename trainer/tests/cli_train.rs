@@ -133,3 +133,126 @@ fn resume_of_a_killed_run_equals_the_uninterrupted_run() {
     assert_eq!(json["eval_f32"]["x_t"], ev["x_t"]);
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `--init-policy`: the loaded actor flies exactly the source policy's
+/// flight before any gradient step; a seed gives the same bits twice; a
+/// network of other widths, a damaged file, an algorithm without the
+/// feature and a resume are refused with one error.
+#[test]
+fn init_policy_starts_from_the_files_actor() {
+    let d = tmp("init");
+    let cfg = write(&d.join("tiny.toml"), TINY);
+    let src = d.join("src.policy").display().to_string();
+    let src_dir = d.join("src").display().to_string();
+    let o = glider(&[
+        "train",
+        "--config",
+        &cfg,
+        "--steps",
+        "3000",
+        "--out",
+        &src,
+        "--run-dir",
+        &src_dir,
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let src_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("src.json")).unwrap()).unwrap();
+    let warm = |name: &str| {
+        // The same file name (it is stored in the policy), other folders.
+        std::fs::create_dir_all(d.join(name)).unwrap();
+        let out = d.join(name).join("p.policy").display().to_string();
+        let run = d.join(name).join("run").display().to_string();
+        let o = glider(&[
+            "train",
+            "--config",
+            &cfg,
+            "--seed",
+            "7",
+            "--steps",
+            "1500",
+            "--eval-every",
+            "1",
+            "--init-policy",
+            &src,
+            "--out",
+            &out,
+            "--run-dir",
+            &run,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(&out).unwrap()
+    };
+    let a = warm("w1");
+    assert_eq!(a, warm("w2"), "same seed and init policy, same bits");
+    // The first evaluation (after episode 1, inside the 512 warmup steps, no
+    // gradient step yet) is the source policy's flight, bit for bit.
+    let evals = std::fs::read_to_string(d.join("w1/run/evals.csv")).unwrap();
+    let head: Vec<&str> = evals.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = evals.lines().nth(1).unwrap().split(',').collect();
+    let col = |k: &str| row[head.iter().position(|h| *h == k).unwrap()];
+    assert_eq!(col("episode"), "1");
+    assert_eq!(col("grad_steps"), "0");
+    for (csv, json) in [
+        ("x_T", "x_t"),
+        ("theta_T", "theta_t_deg"),
+        ("T", "t"),
+        ("E", "e"),
+    ] {
+        let got: f64 = col(csv).parse().unwrap();
+        assert_eq!(
+            got,
+            src_json["eval_f64"][json].as_f64().unwrap(),
+            "{csv} of the loaded actor"
+        );
+    }
+    let run_json = std::fs::read_to_string(d.join("w1/run/run.json")).unwrap();
+    assert!(run_json.contains("\"init_policy\""), "{run_json}");
+    // Later gradient steps move it: the exported policy differs from the source.
+    assert_ne!(a, std::fs::read(&src).unwrap());
+    let out = d.join("x.policy").display().to_string();
+    let wide = write(&d.join("wide.toml"), &TINY.replace("[8, 8]", "[8, 4]"));
+    refused(
+        &[
+            "train",
+            "--config",
+            &wide,
+            "--init-policy",
+            &src,
+            "--out",
+            &out,
+        ],
+        "set `hidden` to match",
+    );
+    let junk = write(&d.join("junk.policy"), "not a policy");
+    refused(
+        &[
+            "train",
+            "--config",
+            &cfg,
+            "--init-policy",
+            &junk,
+            "--out",
+            &out,
+        ],
+        "junk.policy",
+    );
+    refused(
+        &[
+            "train",
+            "--algo",
+            "ppo",
+            "--init-policy",
+            &src,
+            "--out",
+            &out,
+        ],
+        "cannot start from a policy file",
+    );
+    refused(
+        &["train", "--resume", &src_dir, "--init-policy", &src],
+        "--init-policy",
+    );
+    assert!(!Path::new(&out).exists());
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -279,6 +279,82 @@ fn per_objective_configs() {
     assert!(e.contains("energy_config"), "{e}");
 }
 
+/// `--init-policy`: the file is copied into the sweep directory, every
+/// cell's fresh args name the copy and its resume args drop it; a file that
+/// is not a policy is refused before anything is written; a hand-edited
+/// path outside the directory is refused.
+#[test]
+fn init_policy_is_copied_and_passed_to_fresh_cells() {
+    let d = tmp("init");
+    let dir = d.join("p");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r100.policy");
+    let args = [
+        "sweep",
+        "plan",
+        "--dir",
+        &s(&dir),
+        "--rho",
+        "400,800",
+        "--beta",
+        "0.2",
+        "--objectives",
+        "time",
+        "--steps",
+        "50000",
+        "--init-policy",
+        &s(&src),
+    ];
+    ok(&args);
+    assert_eq!(
+        std::fs::read(dir.join("init.policy")).unwrap(),
+        std::fs::read(&src).unwrap()
+    );
+    let plan = Plan::load(&dir).unwrap();
+    assert_eq!(plan.budget.init_policy.as_deref(), Some("init.policy"));
+    for c in &plan.cells {
+        assert_eq!(
+            trainer::sweep::plan::flag_value(&c.args, "--init-policy"),
+            Some("init.policy")
+        );
+        let resume = trainer::sweep::cell::resume_args(c);
+        assert!(
+            !resume
+                .iter()
+                .any(|a| a == "--init-policy" || a == "init.policy"),
+            "{resume:?}"
+        );
+    }
+    assert!(ok(&args).contains("unchanged"));
+    let junk = d.join("junk.policy");
+    std::fs::write(&junk, "not a policy").unwrap();
+    let other = d.join("q");
+    refused(
+        glider(&[
+            "sweep",
+            "plan",
+            "--dir",
+            &s(&other),
+            "--init-policy",
+            &s(&junk),
+        ])
+        .output()
+        .unwrap(),
+        "junk.policy",
+    );
+    assert!(!other.exists());
+    let text = std::fs::read_to_string(dir.join("plan.toml")).unwrap();
+    std::fs::write(
+        dir.join("plan.toml"),
+        text.replace(
+            "init_policy = \"init.policy\"",
+            "init_policy = \"/tmp/x.policy\"",
+        ),
+    )
+    .unwrap();
+    let e = Plan::load(&dir).unwrap_err().to_string();
+    assert!(e.contains("init_policy"), "{e}");
+}
+
 #[test]
 fn bad_input_is_one_error_line_and_exit_2() {
     let d = tmp("bad");

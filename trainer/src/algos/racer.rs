@@ -192,6 +192,18 @@ impl Racer {
         Some((self.cfg.sigma_anneal_from * 0.5f64.powf(halvings)).max(self.cfg.sigma_final))
     }
 
+    /// Whether gradient steps are taken: the standardisation is set, at
+    /// least [`Config::warmup_steps`] environment steps have been taken and
+    /// the memory holds an episode. Without `--init-policy` this is exactly
+    /// "the standardisation is set" (it is taken from the memory once that
+    /// holds the warmup steps); with it the standardisation is the policy
+    /// file's from the start, and the loaded policy flies the warmup steps.
+    pub fn learns(&self) -> bool {
+        self.norm.is_some()
+            && self.env_steps >= self.cfg.warmup_steps as u64
+            && self.memory.total > 0
+    }
+
     /// c_max now.
     pub fn c_max(&self) -> f64 {
         1.0 + self.cfg.refer_c / (1.0 + self.cfg.anneal_rate * self.grad_steps as f64)
@@ -303,7 +315,7 @@ impl Racer {
     /// # Errors
     /// [`TrainError::Diverged`] if the gradient or the weights go non-finite.
     pub fn grad_step(&mut self) -> Result<(), TrainError> {
-        let Some(norm) = self.norm.clone() else {
+        let Some(norm) = self.norm.clone().filter(|_| self.learns()) else {
             return Ok(());
         };
         self.ensure_workers();
@@ -483,7 +495,7 @@ impl Algorithm for Racer {
                 &mut st,
             )?;
             self.env_steps += 1;
-            if self.norm.is_some() {
+            if self.learns() {
                 self.grad_credit += self.cfg.updates_per_step;
                 while self.grad_credit >= 1.0 {
                     self.grad_credit -= 1.0;
@@ -519,6 +531,18 @@ impl Algorithm for Racer {
 
     fn after_load(&mut self) {
         self.memory.reindex();
+    }
+
+    fn init_from_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError> {
+        if self.episodes > 0 {
+            return Err(TrainError::InvalidConfig(
+                "--init-policy: only a fresh run starts from a policy file".into(),
+            ));
+        }
+        let norm = crate::common::evaluate::load_actor(&mut self.net, OUT_M, bytes)
+            .map_err(|e| TrainError::InvalidConfig(format!("--init-policy: {e}")))?;
+        self.norm = Some(norm);
+        Ok(())
     }
 }
 

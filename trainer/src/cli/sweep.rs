@@ -9,7 +9,7 @@ use trainer::racer::Config;
 use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
 use trainer::sweep::plan::{
     parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE, ENERGY_CONFIG_FILE,
-    TIME_CONFIG_FILE,
+    INIT_POLICY_FILE, TIME_CONFIG_FILE,
 };
 use trainer::sweep::run::{run_all, RunOptions};
 use trainer::sweep::slurm::{write_scripts, SlurmOptions};
@@ -76,6 +76,11 @@ struct PlanArgs {
     /// Pin the threads of every cell (else chosen when a cell starts).
     #[arg(long)]
     threads: Option<usize>,
+    /// A policy file every cell starts from (`glider train --init-policy`,
+    /// copied to DIR/init.policy), e.g. a neighbouring body's for cells
+    /// that fail from a random network.
+    #[arg(long, value_name = "FILE")]
+    init_policy: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -207,15 +212,29 @@ fn plan(a: PlanArgs) -> Result<()> {
     let config_text = common.map(|(t, _)| t);
     let time_text = time.map(|(t, _)| t);
     let energy_text = energy.map(|(t, _)| t);
-    let mut configs: Vec<(&str, &str)> = Vec::new();
+    // The init policy must decode (its fit to the cells' network is
+    // checked when a cell starts).
+    let init = match &a.init_policy {
+        Some(p) => {
+            let bytes = trainer::fsio::read_regular(p, trainer::fsio::MAX_POLICY_BYTES)?;
+            policy_runtime::PolicyView::from_bytes(&bytes)
+                .map_err(|e| anyhow::anyhow!("--init-policy {}: {e}", p.display()))?;
+            Some(bytes)
+        }
+        None => None,
+    };
+    let mut configs: Vec<(&str, &[u8])> = Vec::new();
     for (file, text) in [
         (CONFIG_FILE, &config_text),
         (TIME_CONFIG_FILE, &time_text),
         (ENERGY_CONFIG_FILE, &energy_text),
     ] {
         if let Some(t) = text {
-            configs.push((file, t));
+            configs.push((file, t.as_bytes()));
         }
+    }
+    if let Some(b) = &init {
+        configs.push((INIT_POLICY_FILE, b));
     }
     let budget = Budget {
         steps: a.steps,
@@ -224,6 +243,7 @@ fn plan(a: PlanArgs) -> Result<()> {
         time_config: time_text.as_ref().map(|_| TIME_CONFIG_FILE.to_string()),
         energy_config: energy_text.as_ref().map(|_| ENERGY_CONFIG_FILE.to_string()),
         threads: a.threads,
+        init_policy: init.as_ref().map(|_| INIT_POLICY_FILE.to_string()),
     };
     let plan = Plan::new(grid, budget)?;
     let wrote = plan.write(&a.dir, &configs)?;

@@ -79,6 +79,13 @@ pub struct TrainArgs {
     /// machine's speed; `--steps` with the reported step count reproduces it.
     #[arg(long)]
     pub minutes: Option<f64>,
+    /// Start the network from this policy file instead of a random one (Racer):
+    /// its hidden layers, its mean output and its input standardisation; V
+    /// and the advantage keep their fresh start. The policy may be another
+    /// body's or objective's (a continuation over ρ*, β); its hidden widths
+    /// must be this run's. The loaded policy flies the warmup episodes.
+    #[arg(long, value_name = "FILE", conflicts_with = "resume")]
+    pub init_policy: Option<PathBuf>,
 }
 
 /// Runs `glider train`.
@@ -189,6 +196,7 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
             run_dir: a.run_dir.clone(),
             keep_best: a.keep_best,
             eval_every: a.eval_every,
+            init_policy: a.init_policy.clone(),
         },
     )?;
     train(run, a.minutes)

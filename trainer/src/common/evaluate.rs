@@ -56,6 +56,62 @@ impl Actor<'_> {
     }
 }
 
+/// The inverse of [`Actor::weights`]: a policy file's hidden layers, its
+/// output row into row `row` of `net`'s output layer (the other rows are
+/// left as they are), and its input standardisation, returned. This is how
+/// a run starts from another run's policy (`glider train --init-policy`):
+/// a neighbouring body's policy as the starting point, a continuation over
+/// (ρ*, β).
+///
+/// # Errors
+/// A message naming the mismatch: a file that does not decode, another
+/// activation than softsign, more than one output, other inputs or hidden
+/// widths than `net`'s.
+pub fn load_actor(net: &mut Mlp, row: usize, bytes: &[u8]) -> Result<Standardizer, String> {
+    let view = policy_runtime::PolicyView::from_bytes(bytes).map_err(|e| e.to_string())?;
+    let arch = view.arch();
+    let n = net.sizes.len();
+    let hidden: Vec<u32> = net.sizes[1..n - 1].iter().map(|&h| h as u32).collect();
+    if arch.activation() != Activation::Softsign {
+        return Err(format!(
+            "its hidden activation is {:?}, the trainer's networks use softsign",
+            arch.activation()
+        ));
+    }
+    if arch.outputs() != 1 {
+        return Err(format!("it has {} outputs, a policy has 1", arch.outputs()));
+    }
+    if arch.inputs() != net.sizes[0] || arch.hidden() != hidden.as_slice() {
+        return Err(format!(
+            "its network is {}→{:?}, this run's {}→{:?} (set `hidden` to match)",
+            arch.inputs(),
+            arch.hidden(),
+            net.sizes[0],
+            hidden
+        ));
+    }
+    let last = net.n_layers() - 1;
+    let n_in = net.sizes[last];
+    let n_out = net.sizes[last + 1];
+    if row >= n_out {
+        return Err(format!("output row {row} of a layer of {n_out}"));
+    }
+    let weights = view.weights();
+    let off = net.layer_offset(last);
+    // Hidden layers: the same layout. Output layer: W[out][in], then b[out].
+    net.params[..off].copy_from_slice(&weights[..off]);
+    let (w, b) = weights[off..].split_at(n_in);
+    net.params[off + row * n_in..off + (row + 1) * n_in].copy_from_slice(w);
+    net.params[off + n_out * n_in + row] = b[0];
+    let mut norm = Standardizer {
+        mean: [0.0; glider_core::N_FEATURES],
+        scale: [1.0; glider_core::N_FEATURES],
+    };
+    norm.mean.copy_from_slice(view.mean());
+    norm.scale.copy_from_slice(view.scale());
+    Ok(norm)
+}
+
 /// The metadata of a policy trained by `algo` (no evaluation recorded).
 pub fn metadata<A: Algorithm>(algo: &A) -> Metadata {
     let s = algo.config().shared();

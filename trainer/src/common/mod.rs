@@ -337,6 +337,20 @@ pub trait Algorithm: Sized + Serialize + DeserializeOwned {
     fn status(&self) -> String;
     /// Rebuilds what a checkpoint does not hold (indices), after loading.
     fn after_load(&mut self) {}
+    /// Starts a fresh run's actor from a policy file (`glider train
+    /// --init-policy`): its hidden layers, output row and input
+    /// standardisation ([`evaluate::load_actor`]). Only before the first
+    /// episode; the algorithms that do not support it say so.
+    ///
+    /// # Errors
+    /// [`TrainError::InvalidConfig`] naming why.
+    fn init_from_policy(&mut self, bytes: &[u8]) -> Result<(), TrainError> {
+        let _ = bytes;
+        Err(TrainError::InvalidConfig(format!(
+            "--init-policy: {} cannot start from a policy file (Racer can)",
+            Self::NAME
+        )))
+    }
 
     /// Writes the whole state to `path` ([`checkpoint::save`]).
     ///

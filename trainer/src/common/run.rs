@@ -101,6 +101,9 @@ pub struct RunInfo {
     pub wall_s: f64,
     /// The best evaluation so far.
     pub best: Option<Best>,
+    /// The policy file the run started from (`--init-policy`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_policy: Option<PathBuf>,
 }
 
 mod eval;
@@ -133,6 +136,9 @@ pub struct Fresh {
     pub keep_best: bool,
     /// Evaluate every this many episodes.
     pub eval_every: u64,
+    /// Start the actor from this policy file
+    /// ([`Algorithm::init_from_policy`]).
+    pub init_policy: Option<PathBuf>,
 }
 
 /// What a resume may change.
@@ -272,7 +278,12 @@ impl<A: Algorithm> Run<A> {
             .run_dir
             .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-s{}", s.seed)));
         check_writable(&out)?;
-        let algo = A::new(cfg)?;
+        let mut algo = A::new(cfg)?;
+        if let Some(p) = &f.init_policy {
+            let bytes = crate::fsio::read_regular(p, crate::fsio::MAX_POLICY_BYTES)?;
+            algo.init_from_policy(&bytes)
+                .map_err(|e| RunError::Refused(format!("{}: {e}", p.display())))?;
+        }
         std::fs::create_dir_all(&dir).map_err(|source| RunError::Write {
             path: dir.clone(),
             source,
@@ -291,6 +302,7 @@ impl<A: Algorithm> Run<A> {
             eval_every: f.eval_every,
             wall_s: 0.0,
             best: None,
+            init_policy: f.init_policy,
         };
         Ok(Self {
             algo,
@@ -504,6 +516,9 @@ struct Report<'a, C> {
     confirmation: Option<ValidationSummary>,
     /// The exported network on the test set.
     test: &'a TestReport,
+    /// The policy file the run started from, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    init_policy: Option<&'a Path>,
 }
 
 /// Writes the policy file of the last network (or, with keep-best, of the
@@ -557,6 +572,7 @@ fn export<A: Algorithm>(
         validation,
         confirmation,
         test: &test,
+        init_policy: info.init_policy.as_deref(),
     };
     write_json(&info.out.with_extension("json"), &report)?;
     Ok(Trained {

@@ -80,7 +80,7 @@ pub fn state(dir: &Path, cell: &Cell) -> CellState {
 
 /// Flags of a fresh `glider train` that `--resume` refuses or takes from
 /// the checkpoint (each with its value).
-const NOT_ON_RESUME: [&str; 7] = [
+const NOT_ON_RESUME: [&str; 8] = [
     "--objective",
     "--beta",
     "--rho",
@@ -88,6 +88,7 @@ const NOT_ON_RESUME: [&str; 7] = [
     "--config",
     "--run-dir",
     "--threads",
+    "--init-policy",
 ];
 
 /// The arguments that resume `cell` from its checkpoint: `train --resume

@@ -14,6 +14,8 @@ pub const CONFIG_FILE: &str = "config.toml";
 pub const TIME_CONFIG_FILE: &str = "config-time.toml";
 /// The copy of the energy-optimal cells' own config (`--energy-config`).
 pub const ENERGY_CONFIG_FILE: &str = "config-energy.toml";
+/// The copy of `glider sweep plan --init-policy` in the sweep directory.
+pub const INIT_POLICY_FILE: &str = "init.policy";
 /// The version of the plan format this build reads and writes.
 pub const PLAN_VERSION: u32 = 1;
 /// The paper's density ratios ρ* (section 4, Fig. 3).
@@ -144,6 +146,11 @@ pub struct Budget {
     /// cell starts: cores / jobs locally, the CPUs of the Slurm task).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<usize>,
+    /// The policy file every cell starts from (`glider train
+    /// --init-policy`), relative to the sweep directory (a copy of
+    /// `glider sweep plan --init-policy`), if set.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub init_policy: Option<String>,
 }
 
 impl Budget {
@@ -267,6 +274,9 @@ impl Plan {
                         if let Some(c) = budget.config_for(objective) {
                             args.extend(["--config".into(), c.clone()]);
                         }
+                        if let Some(p) = &budget.init_policy {
+                            args.extend(["--init-policy".into(), p.clone()]);
+                        }
                         cells.push(Cell {
                             index,
                             name,
@@ -326,6 +336,7 @@ impl Plan {
             ("config", &self.budget.config),
             ("time_config", &self.budget.time_config),
             ("energy_config", &self.budget.energy_config),
+            ("init_policy", &self.budget.init_policy),
         ] {
             if let Some(c) = c {
                 if !plain_relative(c) {
@@ -448,7 +459,8 @@ impl Plan {
     }
 
     /// Writes the plan into `dir` (created, with `dir/cells/`), after the
-    /// config files `configs` (file name inside `dir`, text), e.g.
+    /// files `configs` (file name inside `dir`, contents: configs, the init
+    /// policy), e.g.
     /// ([`CONFIG_FILE`], a config's text). A directory that already holds
     /// this very plan (and configs) is left as it is; one that holds
     /// another plan is refused.
@@ -457,13 +469,13 @@ impl Plan {
     ///
     /// # Errors
     /// Another plan or config in `dir`, I/O.
-    pub fn write(&self, dir: &Path, configs: &[(&str, &str)]) -> Result<bool, SweepError> {
+    pub fn write(&self, dir: &Path, configs: &[(&str, &[u8])]) -> Result<bool, SweepError> {
         let text = self.to_toml()?;
         let path = dir.join(PLAN_FILE);
-        let same = |p: &Path, want: &str| std::fs::read_to_string(p).ok().as_deref() == Some(want);
+        let same = |p: &Path, want: &[u8]| std::fs::read(p).ok().as_deref() == Some(want);
         if path.exists() {
             let cfg_ok = configs.iter().all(|(f, c)| same(&dir.join(f), c));
-            if same(&path, &text) && cfg_ok {
+            if same(&path, text.as_bytes()) && cfg_ok {
                 return Ok(false);
             }
             return Err(SweepError::Invalid(format!(
@@ -484,7 +496,7 @@ impl Plan {
         std::fs::create_dir_all(&cells).map_err(|e| SweepError::io(&cells, e))?;
         for (f, c) in configs {
             let cfg_path = dir.join(f);
-            write_atomic(&cfg_path, c.as_bytes()).map_err(|e| SweepError::io(&cfg_path, e))?;
+            write_atomic(&cfg_path, c).map_err(|e| SweepError::io(&cfg_path, e))?;
         }
         write_atomic(&path, text.as_bytes()).map_err(|e| SweepError::io(&path, e))?;
         Ok(true)

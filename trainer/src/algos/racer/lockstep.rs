@@ -150,8 +150,9 @@ impl Racer {
         let outcome = loop {
             // 1. serial: does this tick train, and on which samples?
             let norm = self.norm.clone();
+            let learns = self.learns();
             let train = match &norm {
-                Some(n) => {
+                Some(n) if learns => {
                     self.grad_credit += self.cfg.updates_per_step;
                     let t = self.grad_credit >= 1.0;
                     if t {
@@ -160,7 +161,7 @@ impl Racer {
                     }
                     t
                 }
-                None => false,
+                _ => false,
             };
             let k = self.loss_consts();
             let split = self.lockstep_split_index();
