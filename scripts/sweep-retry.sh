@@ -12,7 +12,8 @@
 # time cells with $TIME_CONFIG (default results/speed/configs/mem16.toml: a
 # 2^16 memory, with which the landing tolerance came sooner in the speed
 # study), energy cells with $ENERGY_CONFIG (default the sweep's,
-# results/validation/energy.toml). $INIT_POLICY (unset: a random network)
+# results/validation/energy.toml); an empty TIME_CONFIG= or ENERGY_CONFIG=
+# trains with glider train's defaults. $INIT_POLICY (unset: a random network)
 # starts every retried cell from that policy file (`glider train
 # --init-policy`), e.g. the neighbouring body's that succeeded. Name cells
 # as arguments to retry only those (e.g. 000-time-b0.025-r25-s1); with
@@ -32,8 +33,8 @@ STEPS=${STEPS:-4800000}
 SEED=${SEED:-1}
 JOBS=${JOBS:-2}
 THREADS=${THREADS:-1}
-TIME_CONFIG=${TIME_CONFIG:-results/speed/configs/mem16.toml}
-ENERGY_CONFIG=${ENERGY_CONFIG:-results/validation/energy.toml}
+TIME_CONFIG=${TIME_CONFIG-results/speed/configs/mem16.toml}
+ENERGY_CONFIG=${ENERGY_CONFIG-results/validation/energy.toml}
 init=()
 [[ -n ${INIT_POLICY:-} ]] && init=(--init-policy "$INIT_POLICY")
 [[ -f $SWEEP/summary.json ]] || {
@@ -64,8 +65,10 @@ while read -r name obj beta rho; do
   d=$OUT/$name
   cfg=$TIME_CONFIG
   [[ $obj == energy ]] && cfg=$ENERGY_CONFIG
+  cfg_args=()
+  [[ -n $cfg ]] && cfg_args=(--config "$cfg")
   "$G" sweep plan --dir "$d" --objectives "$obj" --beta "$beta" --rho "$rho" \
-    --seeds "$SEED" --steps "$STEPS" --config "$cfg" --threads "$THREADS" "${init[@]}"
+    --seeds "$SEED" --steps "$STEPS" --threads "$THREADS" "${cfg_args[@]}" "${init[@]}"
   dirs+=("$d")
 done <<<"$cells"
 status=0
