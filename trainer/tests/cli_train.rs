@@ -25,6 +25,25 @@ fn write(path: &Path, text: &str) -> String {
     path.display().to_string()
 }
 
+/// `glider train --config CFG --steps STEPS --out OUT --run-dir DIR EXTRA…`,
+/// which must succeed.
+fn train_ok(cfg: &str, steps: &str, out: &str, run_dir: &str, extra: &[&str]) {
+    let mut args = vec![
+        "train",
+        "--config",
+        cfg,
+        "--steps",
+        steps,
+        "--out",
+        out,
+        "--run-dir",
+        run_dir,
+    ];
+    args.extend_from_slice(extra);
+    let o = glider(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn refused(args: &[&str], needle: &str) {
     let o = glider(args);
     let err = String::from_utf8_lossy(&o.stderr);
@@ -66,18 +85,7 @@ fn resume_of_a_killed_run_equals_the_uninterrupted_run() {
     // Same file name (the name is stored in the policy), different folders.
     let whole = d.join("a/p.policy").display().to_string();
     let whole_dir = d.join("whole").display().to_string();
-    let o = glider(&[
-        "train",
-        "--config",
-        &cfg,
-        "--steps",
-        "3000",
-        "--out",
-        &whole,
-        "--run-dir",
-        &whole_dir,
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    train_ok(&cfg, "3000", &whole, &whole_dir, &[]);
     // The run's config records the settings the objective chose.
     let recorded = std::fs::read_to_string(d.join("whole/config.toml")).unwrap();
     for line in ["gamma = 0.99", "memory_size = 4096", "threads = 2"] {
@@ -144,18 +152,7 @@ fn init_policy_starts_from_the_files_actor() {
     let cfg = write(&d.join("tiny.toml"), TINY);
     let src = d.join("src.policy").display().to_string();
     let src_dir = d.join("src").display().to_string();
-    let o = glider(&[
-        "train",
-        "--config",
-        &cfg,
-        "--steps",
-        "3000",
-        "--out",
-        &src,
-        "--run-dir",
-        &src_dir,
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    train_ok(&cfg, "3000", &src, &src_dir, &[]);
     let src_json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("src.json")).unwrap()).unwrap();
     let warm = |name: &str| {
@@ -163,24 +160,8 @@ fn init_policy_starts_from_the_files_actor() {
         std::fs::create_dir_all(d.join(name)).unwrap();
         let out = d.join(name).join("p.policy").display().to_string();
         let run = d.join(name).join("run").display().to_string();
-        let o = glider(&[
-            "train",
-            "--config",
-            &cfg,
-            "--seed",
-            "7",
-            "--steps",
-            "1500",
-            "--eval-every",
-            "1",
-            "--init-policy",
-            &src,
-            "--out",
-            &out,
-            "--run-dir",
-            &run,
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let extra = ["--seed", "7", "--eval-every", "1", "--init-policy", &src];
+        train_ok(&cfg, "1500", &out, &run, &extra);
         std::fs::read(&out).unwrap()
     };
     let a = warm("w1");

@@ -68,6 +68,27 @@ fn s(p: &Path) -> String {
     p.display().to_string()
 }
 
+/// `glider sweep plan --dir OTHER FLAG FILE` is refused naming `needle`,
+/// and creates nothing.
+fn plan_refused(other: &Path, flag: &str, file: &Path, needle: &str) {
+    refused(
+        glider(&["sweep", "plan", "--dir", &s(other), flag, &s(file)])
+            .output()
+            .unwrap(),
+        needle,
+    );
+    assert!(!other.exists());
+}
+
+/// `dir/plan.toml` with `from` replaced by `to` fails to load, naming `needle`.
+fn hand_edit_refused(dir: &Path, from: &str, to: &str, needle: &str) {
+    let text = std::fs::read_to_string(dir.join("plan.toml")).unwrap();
+    assert!(text.contains(from), "{from} in {text}");
+    std::fs::write(dir.join("plan.toml"), text.replace(from, to)).unwrap();
+    let e = Plan::load(dir).unwrap_err().to_string();
+    assert!(e.contains(needle), "{e}");
+}
+
 /// A tiny plan in `dir`: time, β 0.1, the given ρ*, `steps` per cell.
 fn tiny_plan(d: &Path, dir: &Path, rho: &str, steps: &str) {
     let cfg = d.join("tiny.toml");
@@ -251,32 +272,14 @@ fn per_objective_configs() {
     let bad = d.join("bad.toml");
     std::fs::write(&bad, "gamma = 2.0\n").unwrap();
     let other = d.join("q");
-    refused(
-        glider(&[
-            "sweep",
-            "plan",
-            "--dir",
-            &s(&other),
-            "--time-config",
-            &s(&bad),
-        ])
-        .output()
-        .unwrap(),
-        "bad.toml",
-    );
-    assert!(!other.exists());
+    plan_refused(&other, "--time-config", &bad, "bad.toml");
     // A hand-edited plan whose energy config leaves the sweep directory.
-    let text = std::fs::read_to_string(dir.join("plan.toml")).unwrap();
-    std::fs::write(
-        dir.join("plan.toml"),
-        text.replace(
-            "energy_config = \"config-energy.toml\"",
-            "energy_config = \"../energy.toml\"",
-        ),
-    )
-    .unwrap();
-    let e = Plan::load(&dir).unwrap_err().to_string();
-    assert!(e.contains("energy_config"), "{e}");
+    hand_edit_refused(
+        &dir,
+        "energy_config = \"config-energy.toml\"",
+        "energy_config = \"../energy.toml\"",
+        "energy_config",
+    );
 }
 
 /// `--init-policy`: the file is copied into the sweep directory, every
@@ -328,31 +331,13 @@ fn init_policy_is_copied_and_passed_to_fresh_cells() {
     let junk = d.join("junk.policy");
     std::fs::write(&junk, "not a policy").unwrap();
     let other = d.join("q");
-    refused(
-        glider(&[
-            "sweep",
-            "plan",
-            "--dir",
-            &s(&other),
-            "--init-policy",
-            &s(&junk),
-        ])
-        .output()
-        .unwrap(),
-        "junk.policy",
+    plan_refused(&other, "--init-policy", &junk, "junk.policy");
+    hand_edit_refused(
+        &dir,
+        "init_policy = \"init.policy\"",
+        "init_policy = \"/tmp/x.policy\"",
+        "init_policy",
     );
-    assert!(!other.exists());
-    let text = std::fs::read_to_string(dir.join("plan.toml")).unwrap();
-    std::fs::write(
-        dir.join("plan.toml"),
-        text.replace(
-            "init_policy = \"init.policy\"",
-            "init_policy = \"/tmp/x.policy\"",
-        ),
-    )
-    .unwrap();
-    let e = Plan::load(&dir).unwrap_err().to_string();
-    assert!(e.contains("init_policy"), "{e}");
 }
 
 #[test]
