@@ -15,7 +15,8 @@
 # results/validation/energy.toml); an empty TIME_CONFIG= or ENERGY_CONFIG=
 # trains with glider train's defaults. $INIT_POLICY (unset: a random network)
 # starts every retried cell from that policy file (`glider train
-# --init-policy`), e.g. the neighbouring body's that succeeded. Name cells
+# --init-policy`), e.g. the neighbouring body's that succeeded, or the same
+# body's policy for the other objective (docs/sweep.md). Name cells
 # as arguments to retry only those (e.g. 000-time-b0.025-r25-s1); with
 # none, every failing cell.
 #
