@@ -45,10 +45,12 @@
 //! memory, the gradient of a part, the refresh) is `racer/batch.rs`.
 
 mod batch;
+mod calibrate;
 pub mod config;
 mod lockstep;
 pub mod loss;
 
+pub use calibrate::gradient_rates;
 pub use config::{Config, N_OUTPUTS, OUT_L, OUT_M, OUT_V};
 
 pub use loss::{
@@ -442,6 +444,10 @@ impl Racer {
 impl Algorithm for Racer {
     const NAME: &'static str = "racer";
     type Config = Config;
+
+    fn gradient_rates(cfg: &Config, max_threads: usize) -> Option<Result<Vec<f64>, TrainError>> {
+        Some(calibrate::gradient_rates(cfg, max_threads))
+    }
 
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;

@@ -33,8 +33,11 @@ pub struct TrainArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Threads that split each gradient batch [config default: 2; the result
-    /// depends on the count]. Run one training at a time on a 2-core machine.
-    #[arg(long)]
+    /// depends on the count]. `auto` (or 0): measure the gradient steps/s on
+    /// 1, 2, … threads now and take the smallest count that a larger one does
+    /// not beat by 5 % (recorded in the run's config.toml and run.json). Run
+    /// one training at a time on a 2-core machine.
+    #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
     /// Policy file to write [default: policies/[ALGO-]OBJECTIVE-bBETA-rRHO.policy,
     /// no prefix for racer].
@@ -199,6 +202,21 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
             init_policy: a.init_policy.clone(),
         },
     )?;
+    if let Some(p) = &run.info.thread_pick {
+        let rates: Vec<String> = p
+            .rates
+            .iter()
+            .enumerate()
+            .map(|(i, r)| format!("{} thread{} {r:.0}/s", i + 1, if i == 0 { "" } else { "s" }))
+            .collect();
+        eprintln!(
+            "threads auto: gradient steps {} ({} CPUs) -> {} thread{}",
+            rates.join(", "),
+            p.cpus,
+            p.threads,
+            if p.threads == 1 { "" } else { "s" }
+        );
+    }
     train(run, a.minutes)
 }
 
@@ -209,7 +227,8 @@ fn resume<A: Algorithm>(dir: &Path, a: &TrainArgs) -> Result<()> {
             steps: a.steps,
             out: a.out.clone(),
             keep_best: a.keep_best,
-            threads: a.threads,
+            // `auto` on a resume: the count the run picked.
+            threads: a.threads.filter(|&t| t != 0),
         },
     )?;
     train(run, a.minutes)
@@ -265,4 +284,14 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
         100.0 * t.test.summary.both_1_and_5deg
     )?;
     Ok(())
+}
+
+/// `--threads`: a count, or `auto` (0: picked by measurement when the run
+/// starts).
+fn parse_threads(s: &str) -> Result<usize, String> {
+    if s == "auto" {
+        return Ok(0);
+    }
+    s.parse::<usize>()
+        .map_err(|_| format!("expected a thread count or `auto`, got {s:?}"))
 }

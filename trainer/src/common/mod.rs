@@ -201,7 +201,8 @@ impl Shared {
         }
         if self.threads == 0 || self.threads > 64 || self.threads > batch_size {
             return bad(format!(
-                "threads must lie in 1..=min(64, batch_size), got {}",
+                "threads must lie in 1..=min(64, batch_size) (0 only when a run starts: \
+                 the count is then picked by measurement), got {}",
                 self.threads
             ));
         }
@@ -337,6 +338,17 @@ pub trait Algorithm: Sized + Serialize + DeserializeOwned {
     fn status(&self) -> String;
     /// Rebuilds what a checkpoint does not hold (indices), after loading.
     fn after_load(&mut self) {}
+    /// Gradient steps per second of `cfg`'s network and batch on 1, 2, …,
+    /// `max_threads` threads, measured now on this machine: what a run with
+    /// `threads = 0` picks its count from ([`run::pick_threads`]). `None`:
+    /// the algorithm does not measure it, and `threads = 0` is refused.
+    fn gradient_rates(
+        cfg: &Self::Config,
+        max_threads: usize,
+    ) -> Option<Result<Vec<f64>, TrainError>> {
+        let _ = (cfg, max_threads);
+        None
+    }
     /// Starts a fresh run's actor from a policy file (`glider train
     /// --init-policy`): its hidden layers, output row and input
     /// standardisation ([`evaluate::load_actor`]). Only before the first

@@ -104,6 +104,47 @@ pub struct RunInfo {
     /// The policy file the run started from (`--init-policy`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub init_policy: Option<PathBuf>,
+    /// How the thread count was picked, for a run started with `threads = 0`
+    /// (`--threads auto`); the count itself is in `config.toml`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thread_pick: Option<ThreadPick>,
+}
+
+/// The measurement behind a thread count picked at run time
+/// ([`pick_threads`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ThreadPick {
+    /// CPUs the process could use (`std::thread::available_parallelism`).
+    pub cpus: usize,
+    /// Gradient steps per second on 1, 2, … threads ([`Algorithm::gradient_rates`]).
+    pub rates: Vec<f64>,
+    /// The count picked.
+    pub threads: usize,
+}
+
+/// How much faster a thread count must be than the best smaller one to be
+/// picked (5 %): a split that saves less is within the machine's noise and
+/// costs a core.
+pub const THREAD_GAIN: f64 = 1.05;
+
+/// The thread count to use from the gradient steps/s on 1, 2, … threads
+/// (`rates[0]`: 1 thread): the smallest count that no larger count beats by
+/// [`THREAD_GAIN`]. Rates that are not finite and positive never win; no
+/// rates give 1.
+pub fn pick_threads(rates: &[f64]) -> usize {
+    let mut best = 1;
+    let mut best_rate = rates
+        .first()
+        .copied()
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .unwrap_or(0.0);
+    for (i, &r) in rates.iter().enumerate().skip(1) {
+        if r.is_finite() && r > 0.0 && r > best_rate * THREAD_GAIN {
+            best = i + 1;
+            best_rate = r;
+        }
+    }
+    best
 }
 
 mod eval;
@@ -260,6 +301,11 @@ impl<A: Algorithm> Run<A> {
     pub fn fresh(mut cfg: A::Config, f: Fresh) -> Result<Self, RunError> {
         // Record the objective-dependent settings the run uses.
         cfg.resolve();
+        let thread_pick = if cfg.shared().threads == 0 {
+            Some(Self::pick_thread_count(&mut cfg)?)
+        } else {
+            None
+        };
         cfg.validate()?;
         let s = cfg.shared();
         let steps = f.steps.unwrap_or(DEFAULT_STEPS);
@@ -303,12 +349,38 @@ impl<A: Algorithm> Run<A> {
             wall_s: 0.0,
             best: None,
             init_policy: f.init_policy,
+            thread_pick,
         };
         Ok(Self {
             algo,
             dir,
             info,
             resumed: false,
+        })
+    }
+
+    /// `threads = 0`: checks the rest of the config, measures the gradient
+    /// steps/s on 1, 2, … threads (up to the CPUs this process may use) and
+    /// writes the count [`pick_threads`] gives into `cfg`.
+    fn pick_thread_count(cfg: &mut A::Config) -> Result<ThreadPick, RunError> {
+        let mut s = cfg.shared();
+        s.threads = 1;
+        let mut probe = cfg.clone();
+        probe.set_shared(s.clone());
+        probe.validate()?;
+        let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let rates = A::gradient_rates(&probe, cpus).ok_or_else(|| {
+            RunError::Refused(format!(
+                "threads = 0 (pick the count by measurement) is not supported by {}: give a count",
+                A::NAME
+            ))
+        })??;
+        s.threads = pick_threads(&rates);
+        cfg.set_shared(s.clone());
+        Ok(ThreadPick {
+            cpus,
+            rates,
+            threads: s.threads,
         })
     }
 

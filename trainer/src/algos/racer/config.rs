@@ -65,7 +65,11 @@ pub struct Config {
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,
     /// Threads that split each batch (2; the result depends on the count
-    /// only; 1 reproduces the runs made before this default).
+    /// only; 1 reproduces the runs made before this default). 0: measured
+    /// when the run starts ([`super::gradient_rates`]) and the count that
+    /// pays picked ([`crate::common::run::pick_threads`]); the run's
+    /// `config.toml` records the count, so a resume or a rerun with it
+    /// gives the same bits.
     pub threads: usize,
     /// Checkpoint every this many episodes (0: only at the end).
     pub checkpoint_every: u64,
