@@ -117,13 +117,14 @@ fn committed_time_policy_at_the_example_state() {
     let ctl = Controller::<64, 64, 64, 1>::from_bytes(file.as_bytes()).unwrap();
     let s = example_state();
     let a = ctl.action(&s.cast()).unwrap();
-    assert_eq!(a.to_bits(), 0xbedc_d29a, "a = {a}");
-    assert_eq!(ctl.torque(&s.cast()).unwrap().to_bits(), 0xbed0_13f9);
+    assert_eq!(a.to_bits(), 0xbf6f_0be9, "a = {a}");
+    let tau = ctl.torque(&s.cast()).unwrap();
+    assert_eq!(tau.to_bits(), 0xbf3b_7b3e, "tau = {tau}");
     // With the f64 features rounded (the rule training used before) the
     // action differs in its last bits.
     let rounded = glider_core::features(&s).map(|v| v as f32);
     assert_eq!(
         ctl.action_from_observation(&rounded).unwrap().to_bits(),
-        0xbedc_d296
+        0xbf6f_0bfd
     );
 }
