@@ -13,17 +13,6 @@
 use std::time::Instant;
 use trainer::racer::{Config, Racer};
 
-fn cpu() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
-}
-
 /// Best-of-3 (env steps/s, grad steps/s) of `steps` environment steps from `base`.
 fn rate(base: &Racer, lockstep: bool, threads: usize, split: f64, steps: u64) -> (f64, f64) {
     let mut best = (0.0f64, 0.0f64);
@@ -55,7 +44,7 @@ fn main() {
         .unwrap_or(10_000);
     println!(
         "{} ({} logical CPUs), {steps} environment steps per repeat, best of 3",
-        cpu(),
+        trainer::pool::cpu_model(),
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     let mut base = Racer::new(Config {

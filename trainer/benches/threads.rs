@@ -10,23 +10,16 @@
 use trainer::common::run::pick_threads;
 use trainer::racer::{gradient_rates, Config};
 
-fn cpu() -> String {
-    std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("model name"))
-                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into())
-}
-
 fn main() {
     let max: usize = std::env::args()
         .skip(1)
         .find_map(|a| a.parse().ok())
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    println!("{} ({} CPUs), threads 1..={max}", cpu(), num_cpus());
+    println!(
+        "{} ({} CPUs), threads 1..={max}",
+        trainer::pool::cpu_model(),
+        num_cpus()
+    );
     println!("| hidden | batch | gradient steps/s by threads | best / 1 thread | picked |");
     println!("|---|---|---|---|---|");
     let nets: [&[usize]; 5] = [

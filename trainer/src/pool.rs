@@ -215,6 +215,19 @@ pub fn chunk(n: usize, parts: usize, k: usize) -> std::ops::Range<usize> {
     (k * size).min(n)..((k + 1) * size).min(n)
 }
 
+/// The CPU's model name (`/proc/cpuinfo`'s first `model name`, "unknown
+/// CPU" where there is none), for the benchmarks' reports.
+pub fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
