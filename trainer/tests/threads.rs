@@ -35,6 +35,8 @@ fn the_pick_takes_more_threads_only_where_they_pay() {
     assert_eq!(pick_threads(&[1000.0, 1300.0, 1320.0]), 2);
     assert_eq!(pick_threads(&[1000.0, 1300.0, 1500.0]), 3);
     assert_eq!(pick_threads(&[1000.0, 1040.0, 1300.0]), 3);
+    // Each count is measured against the one kept so far, not its neighbour.
+    assert_eq!(pick_threads(&[1000.0, 1040.0, 1080.0]), 3);
     // Non-finite or non-positive rates never win.
     assert_eq!(pick_threads(&[1000.0, f64::NAN, f64::INFINITY]), 1);
     assert_eq!(pick_threads(&[f64::NAN, 10.0]), 2);

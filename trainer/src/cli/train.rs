@@ -34,8 +34,9 @@ pub struct TrainArgs {
     pub seed: Option<u64>,
     /// Threads that split each gradient batch [config default: 2; the result
     /// depends on the count]. `auto` (or 0): measure the gradient steps/s on
-    /// 1, 2, … threads now and take the smallest count that a larger one does
-    /// not beat by 5 % (recorded in the run's config.toml and run.json). Run
+    /// 1, 2, … threads now and keep a larger count only where it beats the
+    /// one kept so far by 5 % (recorded in the run's config.toml and
+    /// run.json). Run
     /// one training at a time on a 2-core machine.
     #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,

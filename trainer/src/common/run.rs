@@ -128,9 +128,10 @@ pub struct ThreadPick {
 pub const THREAD_GAIN: f64 = 1.05;
 
 /// The thread count to use from the gradient steps/s on 1, 2, … threads
-/// (`rates[0]`: 1 thread): the smallest count that no larger count beats by
-/// [`THREAD_GAIN`]. Rates that are not finite and positive never win; no
-/// rates give 1.
+/// (`rates[0]`: 1 thread): going up from 1, a count replaces the one kept so
+/// far only where its rate beats the kept one's by [`THREAD_GAIN`] (so
+/// 1000, 1040, 1080 steps/s give 3: 1080 beats 1000 by 8 %). Rates that are
+/// not finite and positive never win; no rates give 1.
 pub fn pick_threads(rates: &[f64]) -> usize {
     let mut best = 1;
     let mut best_rate = rates
