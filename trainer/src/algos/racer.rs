@@ -64,7 +64,9 @@ use crate::common::memory::{Memory, Stored};
 use crate::common::net::{Adam, AdamSettings, Mlp};
 use crate::common::standardize::Standardizer;
 use crate::common::{Algorithm, Counters, EpisodeSummary, TrainError};
-use batch::{part_bounds, part_gradient, refresh_sampled, LossConsts, Sample, Worker};
+use batch::{
+    part_bounds, part_gradient, pooled_gradient, refresh_sampled, LossConsts, Sample, Worker,
+};
 use glider_core::N_FEATURES;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -335,16 +337,7 @@ impl Racer {
         } else {
             let pool = self.pool(n_threads)?;
             let bounds = part_bounds(b, n_threads, None);
-            let net = &self.net;
-            let batch = &self.batch;
-            let slots: Vec<std::sync::Mutex<&mut Worker>> =
-                self.workers.iter_mut().map(std::sync::Mutex::new).collect();
-            // A panic in a worker is a bug; `run` passes it on.
-            pool.run(&|i| {
-                let (lo, hi) = bounds[i];
-                let mut w = slots[i].lock().unwrap_or_else(|e| e.into_inner());
-                part_gradient(net, k, &mut w, &batch[lo..hi]);
-            });
+            pooled_gradient(&pool, &self.net, k, &mut self.workers, &self.batch, &bounds);
         }
         self.apply_gradient(k.c_max)?;
         let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);

@@ -36,8 +36,7 @@ pub struct TrainArgs {
     /// depends on the count]. `auto` (or 0): measure the gradient steps/s on
     /// 1, 2, … threads now and keep a larger count only where it beats the
     /// one kept so far by 5 % (recorded in the run's config.toml and
-    /// run.json). Run
-    /// one training at a time on a 2-core machine.
+    /// run.json). Run one training at a time on a 2-core machine.
     #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
     /// Policy file to write [default: policies/[ALGO-]OBJECTIVE-bBETA-rRHO.policy,

@@ -93,6 +93,26 @@ pub(super) fn part_gradient(net: &Mlp, k: LossConsts, w: &mut Worker, part: &[Sa
     w.d_out = d_out;
 }
 
+/// The batch's gradient split over `pool`'s threads: part `i` (of
+/// `bounds`) into `workers[i]` on thread `i`. A panic in a worker is a bug;
+/// the pool passes it on.
+pub(super) fn pooled_gradient(
+    pool: &crate::pool::SpinPool,
+    net: &Mlp,
+    k: LossConsts,
+    workers: &mut [Worker],
+    batch: &[Sample],
+    bounds: &[(usize, usize)],
+) {
+    let slots: Vec<std::sync::Mutex<&mut Worker>> =
+        workers.iter_mut().map(std::sync::Mutex::new).collect();
+    pool.run(&|i| {
+        let (lo, hi) = bounds[i];
+        let mut w = slots[i].lock().unwrap_or_else(|e| e.into_inner());
+        part_gradient(net, k, &mut w, &batch[lo..hi]);
+    });
+}
+
 /// Recomputes the Retrace targets of the sampled steps' episodes, each once
 /// from its latest sampled step back to its start (sorts `idx`).
 pub(super) fn refresh_sampled(

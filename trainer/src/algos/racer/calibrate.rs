@@ -13,7 +13,7 @@
 //! synchronisation, a 64³ one's pays ≈ 1.3× on the 2-core development
 //! machine (`cargo bench -p trainer --bench threads`).
 
-use super::batch::{part_bounds, part_gradient, LossConsts, Sample, Worker};
+use super::batch::{part_bounds, part_gradient, pooled_gradient, LossConsts, Sample, Worker};
 use super::loss::sigma_param_for;
 use super::Config;
 use crate::common::net::Mlp;
@@ -81,16 +81,7 @@ pub fn gradient_rates(cfg: &Config, max_threads: usize) -> Result<Vec<f64>, Trai
     }
     let step = |(workers, bounds, pool): &mut Setup| match pool {
         None => part_gradient(&net, k, &mut workers[0], &batch),
-        Some(pool) => {
-            let slots: Vec<std::sync::Mutex<&mut Worker>> =
-                workers.iter_mut().map(std::sync::Mutex::new).collect();
-            let bounds = &*bounds;
-            pool.run(&|i| {
-                let (lo, hi) = bounds[i];
-                let mut w = slots[i].lock().unwrap_or_else(|e| e.into_inner());
-                part_gradient(&net, k, &mut w, &batch[lo..hi]);
-            });
-        }
+        Some(pool) => pooled_gradient(pool, &net, k, workers, &batch, bounds),
     };
     // Warm up every count and size a round by the 1-thread step.
     let mut reps = 1usize;
