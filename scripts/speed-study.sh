@@ -15,7 +15,10 @@
 # Run directories: runs/speed/NAME/OBJ-sSEED (a killed study resumes them:
 # rerun the script; a finished run is not redone).
 #
-# Usage: [JOBS=1] [OBJECTIVES="time energy"] scripts/speed-study.sh NAME CONFIG.toml [MINUTES]
+# EVAL_EVERY (default 10): `glider train --eval-every` of a fresh run (a
+# resume keeps its run's).
+#
+# Usage: [JOBS=1] [OBJECTIVES="time energy"] [EVAL_EVERY=10] scripts/speed-study.sh NAME CONFIG.toml [MINUTES]
 #   NAME         a name for the configuration (e.g. default, lockstep)
 #   CONFIG.toml  a `glider train --config` file ("" for the defaults)
 set -euo pipefail
@@ -24,6 +27,7 @@ NAME=${1:?usage: scripts/speed-study.sh NAME CONFIG.toml [MINUTES]}
 CONFIG=${2-}
 MINUTES=${3:-30}
 JOBS=${JOBS:-1}
+EVAL_EVERY=${EVAL_EVERY:-10}
 [[ -z "$CONFIG" || -f "$CONFIG" ]] || { echo "error: no config file $CONFIG" >&2; exit 2; }
 "${CARGO:-cargo}" build --release -p trainer --bin glider
 OUT=results/speed/$NAME
@@ -41,7 +45,7 @@ one() {
     local CFG=()
     [[ -n "$CONFIG" ]] && CFG=(--config "$CONFIG")
     "$G" train "${CFG[@]}" --objective "$OBJ" --beta 0.1 --rho 200 --seed "$SEED" \
-      --keep-best --minutes "$MINUTES" --steps 1000000000 \
+      --keep-best --minutes "$MINUTES" --steps 1000000000 --eval-every "$EVAL_EVERY" \
       --out "$RUN/$OBJ.policy" --run-dir "$RUN"
   fi
   local KEEP=$OUT/runs/$OBJ-s$SEED

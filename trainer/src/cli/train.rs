@@ -54,7 +54,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -77,6 +77,11 @@ pub struct TrainArgs {
     /// --sigma`); 0 or absent: the nominal model [config default: 0].
     #[arg(long, allow_negative_numbers = true, value_name = "SIGMA")]
     pub randomize_model: Option<f64>,
+    /// Terminal-reward weight K of the training reward (`terminal_weight`;
+    /// the paper's: 50 time, 20 energy). The evaluations, the selection and
+    /// the reported T and E do not depend on it [config default: the paper's].
+    #[arg(long, allow_negative_numbers = true, value_name = "K")]
+    pub terminal_weight: Option<f64>,
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
@@ -189,6 +194,9 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     }
     if let Some(sigma) = a.randomize_model {
         s.randomize_model = sigma;
+    }
+    if let Some(k) = a.terminal_weight {
+        s.terminal_weight = Some(k);
     }
     cfg.set_shared(s);
     let run = Run::<A>::fresh(

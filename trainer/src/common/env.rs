@@ -94,3 +94,65 @@ impl Flight {
 pub fn is_terminal(outcome: Outcome) -> bool {
     matches!(outcome, Outcome::Landed | Outcome::OutOfBounds)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algos::racer;
+    use glider_core::{Objective, State};
+    use rand::SeedableRng;
+
+    fn energy(terminal_weight: Option<f64>) -> racer::Config {
+        racer::Config {
+            objective: Objective::Energy,
+            substeps: 10,
+            terminal_weight,
+            ..racer::Config::default()
+        }
+    }
+
+    /// Rewards of one flight from the start that `seed` draws, action 0.
+    fn rewards(cfg: &racer::Config, seed: u64) -> (Vec<f64>, Outcome) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut f = Flight::start(cfg, 0, &mut rng).unwrap();
+        let mut r = Vec::new();
+        loop {
+            let s = f.step(0.0).unwrap();
+            r.push(s.reward);
+            if let Some(o) = s.outcome {
+                return (r, o);
+            }
+        }
+    }
+
+    #[test]
+    fn terminal_weight_sets_the_training_tasks_landing_bonus() {
+        let perch = State {
+            x: 100.0,
+            y: 0.0,
+            theta: core::f64::consts::FRAC_PI_4,
+            u: 0.0,
+            v: 0.0,
+            w: 0.0,
+        };
+        // The paper's K (20 for energy), or the config's.
+        assert_eq!(energy(None).task().landing_bonus(&perch), 40.0);
+        assert_eq!(energy(Some(50.0)).task().landing_bonus(&perch), 100.0);
+        assert_eq!(energy(Some(50.0)).shared().task().k, 50.0);
+        // Everything else of the task is the paper's.
+        let (mut a, b) = (energy(None).task(), energy(Some(50.0)).task());
+        a.k = b.k;
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn terminal_weight_changes_only_the_landing_step() {
+        let (paper, o) = rewards(&energy(None), 3);
+        let (k50, o50) = rewards(&energy(Some(50.0)), 3);
+        assert_eq!(o, o50);
+        assert_eq!(paper.len(), k50.len());
+        let n = paper.len() - 1;
+        assert_eq!(paper[..n], k50[..n]);
+        assert!(k50[n] >= paper[n]);
+    }
+}

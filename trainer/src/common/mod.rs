@@ -37,6 +37,9 @@ pub const MAX_HIDDEN_WIDTH: usize = 4096;
 /// f32, times the optimiser's copies).
 pub const MAX_NETWORK_PARAMS: usize = 1 << 24;
 
+/// The largest [`Shared::terminal_weight`] a config may set.
+pub const MAX_TERMINAL_WEIGHT: f64 = 1e4;
+
 /// Why training cannot go on (every algorithm).
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -106,6 +109,9 @@ pub struct Shared {
     pub validation_confirm: usize,
     /// σ of the per-episode log-normal factors on Ψ ([`crate::randomize`]).
     pub randomize_model: f64,
+    /// Terminal-reward weight K of the training reward (`None`: the paper's,
+    /// 50 time, 20 energy; [`glider_core::Objective::default_k`]).
+    pub terminal_weight: Option<f64>,
 }
 
 impl Shared {
@@ -117,9 +123,14 @@ impl Shared {
         Params::new(self.body_beta, self.body_rho).map_err(TrainError::Param)
     }
 
-    /// The task (paper settings with [`Shared::substeps`]).
+    /// The task (paper settings with [`Shared::substeps`] and, if set,
+    /// [`Shared::terminal_weight`]).
     pub fn task(&self) -> TaskConfig<f64> {
-        TaskConfig::new(self.objective).with_substeps(self.substeps)
+        let mut task = TaskConfig::new(self.objective).with_substeps(self.substeps);
+        if let Some(k) = self.terminal_weight {
+            task.k = k;
+        }
+        task
     }
 
     /// Layer widths of a network with `outputs` outputs: 7 features in.
@@ -167,6 +178,13 @@ impl Shared {
                 "randomize_model (--randomize-model) must be in [0, 10], got {}",
                 self.randomize_model
             ));
+        }
+        if let Some(k) = self.terminal_weight {
+            if !(k.is_finite() && k > 0.0 && k <= MAX_TERMINAL_WEIGHT) {
+                return bad(format!(
+                    "terminal_weight must be finite and in (0, {MAX_TERMINAL_WEIGHT}], got {k}"
+                ));
+            }
         }
         if self.validation_starts > crate::validation::MAX_VALIDATION_STARTS {
             return bad(format!(

@@ -76,6 +76,12 @@ pub struct Config {
     /// training episode (`--randomize-model`; [`crate::randomize`]); also the
     /// validation flights' model (0: the nominal model).
     pub randomize_model: f64,
+    /// Terminal-reward weight K of the training reward, K·(exp(−Δx²) +
+    /// exp(−10Δθ²)) on landing. `None` (default): the paper's (50 time, 20
+    /// energy). Only the training reward (and the logged return) depend on
+    /// it: the evaluations' x_T, θ_T, T and E, the selection and the
+    /// figures do not.
+    pub terminal_weight: Option<f64>,
 }
 
 impl Default for Config {
@@ -107,6 +113,7 @@ impl Default for Config {
             validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
             validation_confirm: 0,
             randomize_model: 0.0,
+            terminal_weight: None,
         }
     }
 }
@@ -127,6 +134,7 @@ impl AlgoConfig for Config {
             validation_seed: self.validation_seed,
             validation_confirm: self.validation_confirm,
             randomize_model: self.randomize_model,
+            terminal_weight: self.terminal_weight,
         }
     }
 
@@ -144,6 +152,7 @@ impl AlgoConfig for Config {
         self.validation_seed = s.validation_seed;
         self.validation_confirm = s.validation_confirm;
         self.randomize_model = s.randomize_model;
+        self.terminal_weight = s.terminal_weight;
     }
 
     fn validate(&self) -> Result<(), TrainError> {
