@@ -75,7 +75,10 @@ fn nonsense_is_refused_up_front() {
     for k in ["0", "-20", "nan", "1e5"] {
         let t = write(&d.join("k.toml"), &format!("terminal_weight = {k}\n"));
         refused(&["train", "--config", &t, "--out", &out], "terminal_weight");
-        refused(&["train", "--terminal-weight", k, "--out", &out], "terminal_weight");
+        refused(
+            &["train", "--terminal-weight", k, "--out", &out],
+            "terminal_weight",
+        );
     }
     assert!(!Path::new(&out).exists());
     std::fs::remove_dir_all(&d).ok();

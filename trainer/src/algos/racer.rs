@@ -38,7 +38,9 @@
 //! threads (kept for the whole run in a [`crate::pool::SpinPool`]); each
 //! computes its part of the gradient, and the parts are summed in thread
 //! order, so a seed and a thread count give the same bits on every run.
-//! With [`Config::lockstep`] the second thread instead takes the
+//! The Retrace refresh of the sampled episodes after the step is split
+//! over the same threads, by episode (each episode's targets depend on it
+//! alone, so the split changes no bit). With [`Config::lockstep`] the second thread instead takes the
 //! environment step and the previous batch's Retrace refresh beside the
 //! gradient step, with a share of the batch (`racer/lockstep.rs`; the same
 //! bits for 1 or 2 threads). The batch itself (samples copied out of the
@@ -65,7 +67,8 @@ use crate::common::net::{Adam, AdamSettings, Mlp};
 use crate::common::standardize::Standardizer;
 use crate::common::{Algorithm, Counters, EpisodeSummary, TrainError};
 use batch::{
-    part_bounds, part_gradient, pooled_gradient, refresh_sampled, LossConsts, Sample, Worker,
+    part_bounds, part_gradient, pooled_gradient, pooled_refresh, refresh_sampled, LossConsts,
+    Sample, Worker,
 };
 use glider_core::N_FEATURES;
 use rand::{Rng, SeedableRng};
@@ -334,14 +337,27 @@ impl Racer {
             for (w, (lo, hi)) in self.workers.iter_mut().zip(bounds) {
                 part_gradient(&self.net, k, w, &self.batch[lo..hi]);
             }
+            self.apply_gradient(k.c_max)?;
+            let (scale, gamma, lambda) =
+                (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
+            refresh_sampled(&mut self.memory, &mut self.batch_idx, scale, gamma, lambda);
         } else {
             let pool = self.pool(n_threads)?;
             let bounds = part_bounds(b, n_threads, None);
             pooled_gradient(&pool, &self.net, k, &mut self.workers, &self.batch, &bounds);
+            self.apply_gradient(k.c_max)?;
+            let (scale, gamma, lambda) =
+                (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
+            // The refresh on the threads too: the same bits as one thread's.
+            pooled_refresh(
+                &pool,
+                &mut self.memory,
+                &mut self.batch_idx,
+                scale,
+                gamma,
+                lambda,
+            );
         }
-        self.apply_gradient(k.c_max)?;
-        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
-        refresh_sampled(&mut self.memory, &mut self.batch_idx, scale, gamma, lambda);
         self.end_grad_step();
         Ok(())
     }

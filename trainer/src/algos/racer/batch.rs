@@ -131,3 +131,127 @@ pub(super) fn refresh_sampled(
         }
     }
 }
+
+/// [`refresh_sampled`] split over `pool`'s threads: the sampled episodes in
+/// contiguous runs of about equal work (each refreshed from its latest
+/// sampled step back to its start, as there). An episode's targets depend
+/// on that episode alone, so the result is the same bits for any thread
+/// count and split (sorts `idx`). A panic in a worker is a bug; the pool
+/// passes it on.
+pub(super) fn pooled_refresh(
+    pool: &crate::pool::SpinPool,
+    memory: &mut Memory<StoredEpisode>,
+    idx: &mut [(usize, usize)],
+    scale: f64,
+    gamma: f64,
+    lambda: f64,
+) {
+    // The latest sampled step of each sampled episode, by episode.
+    idx.sort_unstable();
+    let mut latest: Vec<(usize, usize)> = Vec::with_capacity(idx.len());
+    for &(e, t) in idx.iter() {
+        match latest.last_mut() {
+            Some(last) if last.0 == e => last.1 = t,
+            _ => latest.push((e, t)),
+        }
+    }
+    let mut next = latest.iter().peekable();
+    let mut jobs: Vec<(&mut StoredEpisode, usize)> = Vec::with_capacity(latest.len());
+    for (e, ep) in memory.episodes.iter_mut().enumerate() {
+        match next.peek() {
+            Some(&&(want, t)) if want == e => {
+                jobs.push((ep, t));
+                next.next();
+            }
+            Some(_) => {}
+            None => break,
+        }
+    }
+    // Contiguous parts of about equal work (t + 1 steps each).
+    let threads = pool.threads();
+    let work: usize = jobs.iter().map(|j| j.1 + 1).sum();
+    let mut parts: Vec<std::sync::Mutex<&mut [(&mut StoredEpisode, usize)]>> =
+        Vec::with_capacity(threads);
+    let mut rest: &mut [(&mut StoredEpisode, usize)] = &mut jobs;
+    let mut done = 0usize;
+    for i in 1..threads {
+        let target = work * i / threads;
+        let mut n = 0;
+        while n < rest.len() && done < target {
+            done += rest[n].1 + 1;
+            n += 1;
+        }
+        let (head, tail) = rest.split_at_mut(n);
+        parts.push(std::sync::Mutex::new(head));
+        rest = tail;
+    }
+    parts.push(std::sync::Mutex::new(rest));
+    pool.run(&|i| {
+        let mut part = parts[i].lock().unwrap_or_else(|e| e.into_inner());
+        for (ep, t) in part.iter_mut() {
+            ep.refresh(scale, gamma, lambda, *t);
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A memory of `n` random episodes of 1–60 steps.
+    fn memory(n: usize, seed: u64) -> Memory<StoredEpisode> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut m = Memory::default();
+        for _ in 0..n {
+            let len = rng.gen_range(1..=60);
+            let mut v = || {
+                (0..len)
+                    .map(|_| rng.gen_range(-1.0f32..1.0))
+                    .collect::<Vec<_>>()
+            };
+            let ep = StoredEpisode {
+                obs: vec![[0.0; N_FEATURES]; len + 1],
+                action: v(),
+                mu_m: v(),
+                mu_s: v(),
+                reward: v(),
+                v: v(),
+                q: v(),
+                rho: v().into_iter().map(|r| r.abs() * 2.0).collect(),
+                q_ret: vec![0.0; len],
+                terminal: len % 2 == 0,
+                v_end: 0.25,
+            };
+            m.push(ep, usize::MAX);
+        }
+        m
+    }
+
+    #[test]
+    fn pooled_refresh_gives_the_one_thread_bits() {
+        let base = memory(40, 3);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let idx: Vec<(usize, usize)> = (0..64)
+            .map(|_| base.locate(rng.gen_range(0..base.total)))
+            .collect();
+        let mut one = base.clone();
+        refresh_sampled(&mut one, &mut idx.clone(), 0.5, 0.99, 1.0);
+        // Something was refreshed, and not every episode.
+        assert_ne!(one, base);
+        let untouched = (0..base.episodes.len()).filter(|e| !idx.iter().any(|s| s.0 == *e));
+        for e in untouched {
+            assert_eq!(one.episodes[e], base.episodes[e]);
+        }
+        for threads in [2, 3, 5] {
+            let pool = crate::pool::SpinPool::new(threads).unwrap();
+            let mut m = base.clone();
+            pooled_refresh(&pool, &mut m, &mut idx.clone(), 0.5, 0.99, 1.0);
+            for (a, b) in one.episodes.iter().zip(&m.episodes) {
+                let bits =
+                    |e: &StoredEpisode| e.q_ret.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(a), bits(b), "{threads} threads");
+            }
+        }
+    }
+}
