@@ -40,10 +40,10 @@
 //! order, so a seed and a thread count give the same bits on every run.
 //! The Retrace refresh of the sampled episodes after the step is split
 //! over the same threads, by episode (each episode's targets depend on it
-//! alone, so the split changes no bit). With [`Config::lockstep`] the second thread instead takes the
-//! environment step and the previous batch's Retrace refresh beside the
-//! gradient step, with a share of the batch (`racer/lockstep.rs`; the same
-//! bits for 1 or 2 threads). The batch itself (samples copied out of the
+//! alone, so the split changes no bit). With [`Config::lockstep`] the
+//! second thread instead takes the environment step and the previous
+//! batch's Retrace refresh beside the gradient step, with a share of the
+//! batch (`racer/lockstep.rs`; the same bits for 1 or 2 threads). The batch itself (samples copied out of the
 //! memory, the gradient of a part, the refresh) is `racer/batch.rs`.
 
 mod batch;
