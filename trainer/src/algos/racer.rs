@@ -43,8 +43,9 @@
 //! alone, so the split changes no bit). With [`Config::lockstep`] the
 //! second thread instead takes the environment step and the previous
 //! batch's Retrace refresh beside the gradient step, with a share of the
-//! batch (`racer/lockstep.rs`; the same bits for 1 or 2 threads). The batch itself (samples copied out of the
-//! memory, the gradient of a part, the refresh) is `racer/batch.rs`.
+//! batch (`racer/lockstep.rs`; the same bits for 1 or 2 threads). The
+//! batch itself (samples copied out of the memory, the gradient of a part,
+//! the refresh) is `racer/batch.rs`.
 
 mod batch;
 mod calibrate;
@@ -330,33 +331,27 @@ impl Racer {
         let k = self.loss_consts();
         let b = self.cfg.batch_size;
         let n_threads = self.cfg.threads;
-        if n_threads == 1 || self.cfg.lockstep {
+        let pool = if n_threads == 1 || self.cfg.lockstep {
             // The lockstep schedule's two parts, or the whole batch.
             let split = self.cfg.lockstep.then(|| self.lockstep_split_index());
             let bounds = part_bounds(b, self.workers.len(), split);
             for (w, (lo, hi)) in self.workers.iter_mut().zip(bounds) {
                 part_gradient(&self.net, k, w, &self.batch[lo..hi]);
             }
-            self.apply_gradient(k.c_max)?;
-            let (scale, gamma, lambda) =
-                (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
-            refresh_sampled(&mut self.memory, &mut self.batch_idx, scale, gamma, lambda);
+            None
         } else {
             let pool = self.pool(n_threads)?;
             let bounds = part_bounds(b, n_threads, None);
             pooled_gradient(&pool, &self.net, k, &mut self.workers, &self.batch, &bounds);
-            self.apply_gradient(k.c_max)?;
-            let (scale, gamma, lambda) =
-                (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
-            // The refresh on the threads too: the same bits as one thread's.
-            pooled_refresh(
-                &pool,
-                &mut self.memory,
-                &mut self.batch_idx,
-                scale,
-                gamma,
-                lambda,
-            );
+            Some(pool)
+        };
+        self.apply_gradient(k.c_max)?;
+        let (scale, gamma, lambda) = (self.reward_scale, self.cfg.gamma(), self.cfg.retrace_lambda);
+        let (memory, idx) = (&mut self.memory, &mut self.batch_idx);
+        match pool {
+            // On the gradient's threads too: the same bits as one thread's.
+            Some(pool) => pooled_refresh(&pool, memory, idx, scale, gamma, lambda),
+            None => refresh_sampled(memory, idx, scale, gamma, lambda),
         }
         self.end_grad_step();
         Ok(())

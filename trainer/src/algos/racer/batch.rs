@@ -113,6 +113,31 @@ pub(super) fn pooled_gradient(
     });
 }
 
+/// The sampled steps' episodes, each with its latest sampled step, in
+/// memory order (sorts `idx`; every episode index must be in the memory).
+fn sampled_episodes<'m>(
+    memory: &'m mut Memory<StoredEpisode>,
+    idx: &mut [(usize, usize)],
+) -> Vec<(&'m mut StoredEpisode, usize)> {
+    idx.sort_unstable();
+    let mut next = idx.iter().peekable();
+    let mut jobs = Vec::with_capacity(idx.len());
+    for (e, ep) in memory.episodes.iter_mut().enumerate() {
+        let mut latest = None;
+        while let Some(&&(_, t)) = next.peek().filter(|s| s.0 == e) {
+            latest = Some(t);
+            next.next();
+        }
+        if let Some(t) = latest {
+            jobs.push((ep, t));
+        }
+        if next.peek().is_none() {
+            break;
+        }
+    }
+    jobs
+}
+
 /// Recomputes the Retrace targets of the sampled steps' episodes, each once
 /// from its latest sampled step back to its start (sorts `idx`).
 pub(super) fn refresh_sampled(
@@ -122,22 +147,15 @@ pub(super) fn refresh_sampled(
     gamma: f64,
     lambda: f64,
 ) {
-    idx.sort_unstable_by(|a, b| b.cmp(a));
-    let mut last_e = usize::MAX;
-    for &(e, t) in idx.iter() {
-        if e != last_e {
-            last_e = e;
-            memory.episodes[e].refresh(scale, gamma, lambda, t);
-        }
+    for (ep, t) in sampled_episodes(memory, idx) {
+        ep.refresh(scale, gamma, lambda, t);
     }
 }
 
 /// [`refresh_sampled`] split over `pool`'s threads: the sampled episodes in
-/// contiguous runs of about equal work (each refreshed from its latest
-/// sampled step back to its start, as there). An episode's targets depend
-/// on that episode alone, so the result is the same bits for any thread
-/// count and split (sorts `idx`). A panic in a worker is a bug; the pool
-/// passes it on.
+/// contiguous runs of about equal work. An episode's targets depend on that
+/// episode alone, so the result is the same bits for any thread count and
+/// split (sorts `idx`). A panic in a worker is a bug; the pool passes it on.
 pub(super) fn pooled_refresh(
     pool: &crate::pool::SpinPool,
     memory: &mut Memory<StoredEpisode>,
@@ -146,27 +164,7 @@ pub(super) fn pooled_refresh(
     gamma: f64,
     lambda: f64,
 ) {
-    // The latest sampled step of each sampled episode, by episode.
-    idx.sort_unstable();
-    let mut latest: Vec<(usize, usize)> = Vec::with_capacity(idx.len());
-    for &(e, t) in idx.iter() {
-        match latest.last_mut() {
-            Some(last) if last.0 == e => last.1 = t,
-            _ => latest.push((e, t)),
-        }
-    }
-    let mut next = latest.iter().peekable();
-    let mut jobs: Vec<(&mut StoredEpisode, usize)> = Vec::with_capacity(latest.len());
-    for (e, ep) in memory.episodes.iter_mut().enumerate() {
-        match next.peek() {
-            Some(&&(want, t)) if want == e => {
-                jobs.push((ep, t));
-                next.next();
-            }
-            Some(_) => {}
-            None => break,
-        }
-    }
+    let mut jobs = sampled_episodes(memory, idx);
     // Contiguous parts of about equal work (t + 1 steps each).
     let threads = pool.threads();
     let work: usize = jobs.iter().map(|j| j.1 + 1).sum();
