@@ -80,6 +80,11 @@ fn nonsense_is_refused_up_front() {
             "terminal_weight",
         );
     }
+    for w in ["0", "-1", "inf", "1e4"] {
+        let t = write(&d.join("w.toml"), &format!("cost_weight = {w}\n"));
+        refused(&["train", "--config", &t, "--out", &out], "cost_weight");
+        refused(&["train", "--cost-weight", w, "--out", &out], "cost_weight");
+    }
     assert!(!Path::new(&out).exists());
     std::fs::remove_dir_all(&d).ok();
 }

@@ -54,7 +54,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -82,6 +82,11 @@ pub struct TrainArgs {
     /// the reported T and E do not depend on it [config default: the paper's].
     #[arg(long, allow_negative_numbers = true, value_name = "K")]
     pub terminal_weight: Option<f64>,
+    /// Weight W of the running cost (Δt or τ²Δt) in the training reward
+    /// (`cost_weight`; the paper's: 1). The evaluations, the selection and
+    /// the reported T and E do not depend on it [config default: 1].
+    #[arg(long, allow_negative_numbers = true, value_name = "W")]
+    pub cost_weight: Option<f64>,
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
@@ -197,6 +202,9 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     }
     if let Some(k) = a.terminal_weight {
         s.terminal_weight = Some(k);
+    }
+    if let Some(w) = a.cost_weight {
+        s.cost_weight = Some(w);
     }
     cfg.set_shared(s);
     let run = Run::<A>::fresh(

@@ -13,6 +13,7 @@ use rand::Rng;
 pub struct Flight {
     ep: Episode<f64>,
     ret: f64,
+    cost_weight: Option<f64>,
 }
 
 /// What one step of a [`Flight`] gave.
@@ -42,7 +43,11 @@ impl Flight {
         let task: TaskConfig<f64> = cfg.shared().task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
         let ep = Episode::new(params, task, training_start(u)).map_err(TrainError::Episode)?;
-        Ok(Self { ep, ret: 0.0 })
+        Ok(Self {
+            ep,
+            ret: 0.0,
+            cost_weight: cfg.shared().cost_weight,
+        })
     }
 
     /// The controller's observation of the current state: what the exported
@@ -59,9 +64,16 @@ impl Flight {
     pub fn step(&mut self, action: f32) -> Result<Step, TrainError> {
         let tau = policy_runtime::squash(action) as f64;
         let s = self.ep.step_torque(tau).map_err(TrainError::Episode)?;
-        self.ret += s.reward;
+        // The paper's reward carries the cost once; a weight W adds the
+        // other W − 1 (without a weight the reward is the task's, bit for bit).
+        let reward = match self.cost_weight {
+            Some(w) if s.outcome != Some(Outcome::NonFinite) => s.reward - (w - 1.0) * s.cost,
+            Some(_) => s.reward,
+            None => s.reward,
+        };
+        self.ret += reward;
         Ok(Step {
-            reward: s.reward,
+            reward,
             outcome: s.outcome,
         })
     }
@@ -111,13 +123,14 @@ mod tests {
         }
     }
 
-    /// Rewards of one flight from the start that `seed` draws, action 0.
-    fn rewards(cfg: &racer::Config, seed: u64) -> (Vec<f64>, Outcome) {
+    /// Rewards of one flight from the start that `seed` draws, holding
+    /// `action`.
+    fn rewards(cfg: &racer::Config, seed: u64, action: f32) -> (Vec<f64>, Outcome) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut f = Flight::start(cfg, 0, &mut rng).unwrap();
         let mut r = Vec::new();
         loop {
-            let s = f.step(0.0).unwrap();
+            let s = f.step(action).unwrap();
             r.push(s.reward);
             if let Some(o) = s.outcome {
                 return (r, o);
@@ -147,12 +160,37 @@ mod tests {
 
     #[test]
     fn terminal_weight_changes_only_the_landing_step() {
-        let (paper, o) = rewards(&energy(None), 3);
-        let (k50, o50) = rewards(&energy(Some(50.0)), 3);
+        let (paper, o) = rewards(&energy(None), 3, 0.0);
+        let (k50, o50) = rewards(&energy(Some(50.0)), 3, 0.0);
         assert_eq!(o, o50);
         assert_eq!(paper.len(), k50.len());
         let n = paper.len() - 1;
         assert_eq!(paper[..n], k50[..n]);
         assert!(k50[n] >= paper[n]);
+    }
+
+    #[test]
+    fn cost_weight_scales_only_the_running_cost() {
+        let with = |w: Option<f64>| racer::Config {
+            cost_weight: w,
+            ..energy(None)
+        };
+        let (paper, o) = rewards(&with(None), 5, 0.4);
+        let (one, o1) = rewards(&with(Some(1.0)), 5, 0.4);
+        let (two, o2) = rewards(&with(Some(2.0)), 5, 0.4);
+        let (four, o4) = rewards(&with(Some(4.0)), 5, 0.4);
+        // The flight is the same: only its rewards change.
+        assert_eq!((o, paper.len()), (o1, one.len()));
+        assert_eq!((o, paper.len()), (o2, two.len()));
+        assert_eq!((o, paper.len()), (o4, four.len()));
+        // W = 1 is the paper's reward, bit for bit.
+        assert_eq!(paper, one);
+        // W = 2 takes τ²Δt once more, W = 4 three times more, on every step.
+        for i in 0..paper.len() {
+            let c = paper[i] - two[i];
+            assert!(c > 0.0, "step {i}: τ = tanh(0.4) costs energy, got {c}");
+            let c3 = paper[i] - four[i];
+            assert!((c3 - 3.0 * c).abs() <= 1e-9 * (1.0 + c3.abs()), "step {i}");
+        }
     }
 }

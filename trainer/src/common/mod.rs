@@ -40,6 +40,9 @@ pub const MAX_NETWORK_PARAMS: usize = 1 << 24;
 /// The largest [`Shared::terminal_weight`] a config may set.
 pub const MAX_TERMINAL_WEIGHT: f64 = 1e4;
 
+/// Largest accepted running-cost weight (`cost_weight`).
+pub const MAX_COST_WEIGHT: f64 = 1e3;
+
 /// Why training cannot go on (every algorithm).
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
@@ -112,6 +115,9 @@ pub struct Shared {
     /// Terminal-reward weight K of the training reward (`None`: the paper's,
     /// 50 time, 20 energy; [`glider_core::Objective::default_k`]).
     pub terminal_weight: Option<f64>,
+    /// Weight W of the running cost (Δt or τ²Δt) in the training reward
+    /// (`None`: the paper's, 1; [`crate::common::env::Flight::step`]).
+    pub cost_weight: Option<f64>,
 }
 
 impl Shared {
@@ -183,6 +189,13 @@ impl Shared {
             if !(k.is_finite() && k > 0.0 && k <= MAX_TERMINAL_WEIGHT) {
                 return bad(format!(
                     "terminal_weight must be finite and in (0, {MAX_TERMINAL_WEIGHT}], got {k}"
+                ));
+            }
+        }
+        if let Some(w) = self.cost_weight {
+            if !(w.is_finite() && w > 0.0 && w <= MAX_COST_WEIGHT) {
+                return bad(format!(
+                    "cost_weight must be finite and in (0, {MAX_COST_WEIGHT}], got {w}"
                 ));
             }
         }

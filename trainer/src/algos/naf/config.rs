@@ -82,6 +82,11 @@ pub struct Config {
     /// it: the evaluations' x_T, θ_T, T and E, the selection and the
     /// figures do not.
     pub terminal_weight: Option<f64>,
+    /// Weight W of the running cost in the training reward: each step's
+    /// reward is progress − W·cost (Δt time, τ²Δt energy) plus the landing
+    /// bonus. `None` (default): the paper's, 1. Like `terminal_weight`, only
+    /// the training reward and the logged return depend on it.
+    pub cost_weight: Option<f64>,
 }
 
 impl Default for Config {
@@ -114,6 +119,7 @@ impl Default for Config {
             validation_confirm: 0,
             randomize_model: 0.0,
             terminal_weight: None,
+            cost_weight: None,
         }
     }
 }
@@ -135,6 +141,7 @@ impl AlgoConfig for Config {
             validation_confirm: self.validation_confirm,
             randomize_model: self.randomize_model,
             terminal_weight: self.terminal_weight,
+            cost_weight: self.cost_weight,
         }
     }
 
@@ -153,6 +160,7 @@ impl AlgoConfig for Config {
         self.validation_confirm = s.validation_confirm;
         self.randomize_model = s.randomize_model;
         self.terminal_weight = s.terminal_weight;
+        self.cost_weight = s.cost_weight;
     }
 
     fn validate(&self) -> Result<(), TrainError> {
