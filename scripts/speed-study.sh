@@ -15,10 +15,14 @@
 # Run directories: runs/speed/NAME/OBJ-sSEED (a killed study resumes them:
 # rerun the script; a finished run is not redone).
 #
+# CONTINUE=1: also resume the finished runs, to MINUTES in all (e.g. a
+# 4-minute study continued to 8; commit the shorter study's results first,
+# they are overwritten).
+#
 # EVAL_EVERY (default 10): `glider train --eval-every` of a fresh run (a
 # resume keeps its run's).
 #
-# Usage: [JOBS=1] [OBJECTIVES="time energy"] [EVAL_EVERY=10] scripts/speed-study.sh NAME CONFIG.toml [MINUTES]
+# Usage: [JOBS=1] [OBJECTIVES="time energy"] [EVAL_EVERY=10] [CONTINUE=1] scripts/speed-study.sh NAME CONFIG.toml [MINUTES]
 #   NAME         a name for the configuration (e.g. default, lockstep)
 #   CONFIG.toml  a `glider train --config` file ("" for the defaults)
 set -euo pipefail
@@ -57,7 +61,7 @@ one() {
 
 for OBJ in ${OBJECTIVES:-time energy}; do
   for SEED in 1 2 3; do
-    [[ -f "$OUT/runs/$OBJ-s$SEED/run.json" ]] && continue
+    [[ -z "${CONTINUE:-}" && -f "$OUT/runs/$OBJ-s$SEED/run.json" ]] && continue
     while (( $(jobs -rp | wc -l) >= JOBS )); do wait -n; done
     ( one "$OBJ" "$SEED" > "$RUNS/$OBJ-s$SEED.log" 2>&1
       echo "$NAME $OBJ-s$SEED: $(tail -n 1 "$RUNS/$OBJ-s$SEED.log")" ) &
