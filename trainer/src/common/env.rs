@@ -68,8 +68,7 @@ impl Flight {
         // other W − 1 (without a weight the reward is the task's, bit for bit).
         let reward = match self.cost_weight {
             Some(w) if s.outcome != Some(Outcome::NonFinite) => s.reward - (w - 1.0) * s.cost,
-            Some(_) => s.reward,
-            None => s.reward,
+            _ => s.reward,
         };
         self.ret += reward;
         Ok(Step {
