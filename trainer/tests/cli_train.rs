@@ -85,6 +85,23 @@ fn nonsense_is_refused_up_front() {
         refused(&["train", "--config", &t, "--out", &out], "cost_weight");
         refused(&["train", "--cost-weight", w, "--out", &out], "cost_weight");
     }
+    for k in ["0", "-5", "nan", "1e5"] {
+        let t = write(&d.join("p.toml"), &format!("precision_weight = {k}\n"));
+        refused(&["train", "--config", &t, "--out", &out], "precision_weight");
+        refused(
+            &["train", "--precision-weight", k, "--out", &out],
+            "precision_weight",
+        );
+    }
+    for (field, v) in [
+        ("precision_width_x", "0"),
+        ("precision_width_x", "inf"),
+        ("precision_width_theta", "-1"),
+        ("precision_width_theta", "200"),
+    ] {
+        let t = write(&d.join("pw.toml"), &format!("{field} = {v}\n"));
+        refused(&["train", "--config", &t, "--out", &out], field);
+    }
     assert!(!Path::new(&out).exists());
     std::fs::remove_dir_all(&d).ok();
 }

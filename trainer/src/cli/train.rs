@@ -54,7 +54,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight", "precision_weight"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -87,6 +87,13 @@ pub struct TrainArgs {
     /// the reported T and E do not depend on it [config default: 1].
     #[arg(long, allow_negative_numbers = true, value_name = "W")]
     pub cost_weight: Option<f64>,
+    /// Weight K_p of an extra landing bonus K_p·(exp(−(Δx/0.25)²) +
+    /// exp(−(Δθ/2.5°)²)) in the training reward (`precision_weight`; the
+    /// widths are `precision_width_x` and `precision_width_theta` of the
+    /// config). The evaluations, the selection and the reported T and E do
+    /// not depend on it [config default: none].
+    #[arg(long, allow_negative_numbers = true, value_name = "KP")]
+    pub precision_weight: Option<f64>,
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
@@ -205,6 +212,9 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     }
     if let Some(w) = a.cost_weight {
         s.cost_weight = Some(w);
+    }
+    if let Some(k) = a.precision_weight {
+        s.precision_weight = Some(k);
     }
     cfg.set_shared(s);
     let run = Run::<A>::fresh(

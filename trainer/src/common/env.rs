@@ -14,6 +14,33 @@ pub struct Flight {
     ep: Episode<f64>,
     ret: f64,
     cost_weight: Option<f64>,
+    precision: Option<Precision>,
+}
+
+/// The sharper landing bonus of the training reward
+/// ([`crate::common::Shared::precision_weight`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Precision {
+    /// Weight K_p.
+    pub weight: f64,
+    /// Width w_x of the x term.
+    pub width_x: f64,
+    /// Width w_θ of the angle term, in radians.
+    pub width_theta: f64,
+}
+
+/// The precision bonus K_p·(exp(−(Δx/w_x)²) + exp(−(Δθ/w_θ)²)) of a landing
+/// in `s`, with Δx = x_G − x_T and Δθ = θ_G − θ_T (θ_T wrapped into
+/// [0, 2π)); the angle term only inside `task`'s perch window, as in the
+/// paper's bonus ([`TaskConfig::landing_bonus`]).
+pub fn precision_bonus(p: &Precision, task: &TaskConfig<f64>, s: &glider_core::State<f64>) -> f64 {
+    let dx = (task.x_goal - s.x) / p.width_x;
+    let mut b = (-(dx * dx)).exp();
+    if s.x > task.perch_lo && s.x < task.perch_hi {
+        let dth = (task.theta_goal - wrap_angle(s.theta)) / p.width_theta;
+        b += (-(dth * dth)).exp();
+    }
+    p.weight * b
 }
 
 /// What one step of a [`Flight`] gave.
@@ -40,13 +67,19 @@ impl Flight {
         rng: &mut G,
     ) -> Result<Self, TrainError> {
         let params: Params<f64> = crate::randomize::episode_body(cfg, episode)?;
-        let task: TaskConfig<f64> = cfg.shared().task();
+        let shared = cfg.shared();
+        let task: TaskConfig<f64> = shared.task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
         let ep = Episode::new(params, task, training_start(u)).map_err(TrainError::Episode)?;
         Ok(Self {
             ep,
             ret: 0.0,
-            cost_weight: cfg.shared().cost_weight,
+            cost_weight: shared.cost_weight,
+            precision: shared.precision_weight.map(|weight| Precision {
+                weight,
+                width_x: shared.precision_width_x,
+                width_theta: shared.precision_width_theta.to_radians(),
+            }),
         })
     }
 
@@ -66,10 +99,13 @@ impl Flight {
         let s = self.ep.step_torque(tau).map_err(TrainError::Episode)?;
         // The paper's reward carries the cost once; a weight W adds the
         // other W − 1 (without a weight the reward is the task's, bit for bit).
-        let reward = match self.cost_weight {
+        let mut reward = match self.cost_weight {
             Some(w) if s.outcome != Some(Outcome::NonFinite) => s.reward - (w - 1.0) * s.cost,
             _ => s.reward,
         };
+        if let (Some(p), Some(Outcome::Landed)) = (&self.precision, s.outcome) {
+            reward += precision_bonus(p, self.ep.task(), self.ep.state());
+        }
         self.ret += reward;
         Ok(Step {
             reward,
@@ -191,5 +227,61 @@ mod tests {
             let c3 = paper[i] - four[i];
             assert!((c3 - 3.0 * c).abs() <= 1e-9 * (1.0 + c3.abs()), "step {i}");
         }
+    }
+
+    #[test]
+    fn precision_weight_adds_a_sharp_bonus_on_the_landing_step_only() {
+        let with = |k: Option<f64>| racer::Config {
+            precision_weight: k,
+            ..energy(None)
+        };
+        let (paper, o) = rewards(&with(None), 3, 0.0);
+        let (sharp, o2) = rewards(&with(Some(30.0)), 3, 0.0);
+        assert_eq!(o, Outcome::Landed);
+        assert_eq!((o, paper.len()), (o2, sharp.len()));
+        let n = paper.len() - 1;
+        assert_eq!(paper[..n], sharp[..n]);
+        // The last step pays exactly the bonus of the landing state.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        // (A wide x term, so that this far landing is paid a visible bonus.)
+        let wide = racer::Config {
+            precision_width_x: 100.0,
+            ..with(Some(30.0))
+        };
+        let (wide_r, _) = rewards(&wide, 3, 0.0);
+        let mut f = Flight::start(&wide, 0, &mut rng).unwrap();
+        while f.step(0.0).unwrap().outcome.is_none() {}
+        let p = f.precision.unwrap();
+        let b = precision_bonus(&p, f.ep.task(), f.ep.state());
+        assert!(b > 1.0, "bonus {b}");
+        assert_eq!(wide_r[n], paper[n] + b);
+        assert_eq!(wide_r[..n], paper[..n]);
+        // The bonus itself: 2·K_p at the perch, falling off within the widths.
+        let cfg = with(Some(30.0));
+        let task = cfg.shared().task();
+        let p = Precision {
+            weight: 30.0,
+            width_x: 0.25,
+            width_theta: 2.5f64.to_radians(),
+        };
+        let perch = State {
+            x: 100.0,
+            y: 0.0,
+            theta: core::f64::consts::FRAC_PI_4,
+            u: 0.0,
+            v: 0.0,
+            w: 0.0,
+        };
+        assert_eq!(precision_bonus(&p, &task, &perch), 60.0);
+        let off = State {
+            x: 100.25,
+            theta: (45.0f64 + 2.5).to_radians(),
+            ..perch
+        };
+        let e = (-1.0f64).exp();
+        assert!((precision_bonus(&p, &task, &off) - 60.0 * e).abs() < 1e-12);
+        // Outside the perch window only the x term is paid.
+        let far = State { x: 80.0, ..perch };
+        assert!(precision_bonus(&p, &task, &far) < 1e-100);
     }
 }

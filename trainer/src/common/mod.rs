@@ -118,6 +118,13 @@ pub struct Shared {
     /// Weight W of the running cost (Δt or τ²Δt) in the training reward
     /// (`None`: the paper's, 1; [`crate::common::env::Flight::step`]).
     pub cost_weight: Option<f64>,
+    /// Weight K_p of the sharper landing bonus of the training reward
+    /// (`None`: none; [`crate::common::env::precision_bonus`]).
+    pub precision_weight: Option<f64>,
+    /// Width of the precision bonus's x term.
+    pub precision_width_x: f64,
+    /// Width of the precision bonus's angle term, in degrees.
+    pub precision_width_theta: f64,
 }
 
 impl Shared {
@@ -198,6 +205,31 @@ impl Shared {
                     "cost_weight must be finite and in (0, {MAX_COST_WEIGHT}], got {w}"
                 ));
             }
+        }
+        if let Some(k) = self.precision_weight {
+            if !(k.is_finite() && k > 0.0 && k <= MAX_TERMINAL_WEIGHT) {
+                return bad(format!(
+                    "precision_weight must be finite and in (0, {MAX_TERMINAL_WEIGHT}], got {k}"
+                ));
+            }
+        }
+        if !(self.precision_width_x.is_finite()
+            && self.precision_width_x > 0.0
+            && self.precision_width_x <= 100.0)
+        {
+            return bad(format!(
+                "precision_width_x must be finite and in (0, 100], got {}",
+                self.precision_width_x
+            ));
+        }
+        if !(self.precision_width_theta.is_finite()
+            && self.precision_width_theta > 0.0
+            && self.precision_width_theta <= 180.0)
+        {
+            return bad(format!(
+                "precision_width_theta must be finite and in (0, 180] degrees, got {}",
+                self.precision_width_theta
+            ));
         }
         if self.validation_starts > crate::validation::MAX_VALIDATION_STARTS {
             return bad(format!(

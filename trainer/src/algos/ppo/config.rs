@@ -83,6 +83,17 @@ pub struct Config {
     /// bonus. `None` (default): the paper's, 1. Like `terminal_weight`, only
     /// the training reward and the logged return depend on it.
     pub cost_weight: Option<f64>,
+    /// Weight K_p of an extra, sharper landing bonus in the training reward,
+    /// K_p·(exp(−(Δx/w_x)²) + exp(−(Δθ/w_θ)²)) on landing (the angle term
+    /// inside the perch window, as the paper's): it pays for the last tenths
+    /// of x and degrees of θ that the paper's broad bonus barely tells apart.
+    /// `None` (default): no such bonus. Like `terminal_weight`, only the
+    /// training reward and the logged return depend on it.
+    pub precision_weight: Option<f64>,
+    /// Width w_x of the precision bonus's x term (0.25).
+    pub precision_width_x: f64,
+    /// Width w_θ of the precision bonus's angle term, in degrees (2.5).
+    pub precision_width_theta: f64,
 }
 
 impl Default for Config {
@@ -116,6 +127,9 @@ impl Default for Config {
             randomize_model: 0.0,
             terminal_weight: None,
             cost_weight: None,
+            precision_weight: None,
+            precision_width_x: 0.25,
+            precision_width_theta: 2.5,
         }
     }
 }
@@ -138,6 +152,9 @@ impl AlgoConfig for Config {
             randomize_model: self.randomize_model,
             terminal_weight: self.terminal_weight,
             cost_weight: self.cost_weight,
+            precision_weight: self.precision_weight,
+            precision_width_x: self.precision_width_x,
+            precision_width_theta: self.precision_width_theta,
         }
     }
 
@@ -157,6 +174,9 @@ impl AlgoConfig for Config {
         self.randomize_model = s.randomize_model;
         self.terminal_weight = s.terminal_weight;
         self.cost_weight = s.cost_weight;
+        self.precision_weight = s.precision_weight;
+        self.precision_width_x = s.precision_width_x;
+        self.precision_width_theta = s.precision_width_theta;
     }
 
     fn validate(&self) -> Result<(), TrainError> {
