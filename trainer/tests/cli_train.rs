@@ -87,7 +87,10 @@ fn nonsense_is_refused_up_front() {
     }
     for k in ["0", "-5", "nan", "1e5"] {
         let t = write(&d.join("p.toml"), &format!("precision_weight = {k}\n"));
-        refused(&["train", "--config", &t, "--out", &out], "precision_weight");
+        refused(
+            &["train", "--config", &t, "--out", &out],
+            "precision_weight",
+        );
         refused(
             &["train", "--precision-weight", k, "--out", &out],
             "precision_weight",
