@@ -5,7 +5,7 @@
 # (Fig. 4a), 1000 flights from the training start distribution (seed apart
 # from training), and the MAV disturbances. flights.csv files over 2 MB are
 # not kept (rerun the command to get them).
-# Usage: scripts/robustness-study.sh [NAME ...] (default: the three committed
+# Usage: scripts/robustness-study.sh [NAME ...] (default: the four committed
 # β = 0.1, ρ* = 200 policies, policies/NAME.policy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,7 +14,7 @@ cargo build --release -p trainer --bin glider
 glider=target/release/glider
 out=results/robustness
 mkdir -p "$out"
-for name in ${*:-time-b0.1-r200 energy-b0.1-r200 time-b0.1-r200-robust}; do
+for name in ${*:-time-b0.1-r200 energy-b0.1-r200 time-b0.1-r200-robust time-b0.1-r200-precise}; do
   policy=policies/$name.policy
   while read -r tag args; do
     dir=$out/$name-$tag
