@@ -207,6 +207,36 @@ pub fn needs_confirmation(val: &ValidationSummary, confirm: usize) -> bool {
     confirm > 0 && val.flights > 0 && val.within_1_5deg == val.flights
 }
 
+/// [`Score::origin`] of the origin flight `origin`: 0 within 0.1 and 1°,
+/// 1 landed outside, 2 not landed.
+pub fn origin_tier(origin: &Flight) -> u8 {
+    if origin.within(0.1, 1.0) {
+        0
+    } else if origin.outcome == Outcome::Landed.name() {
+        1
+    } else {
+        2
+    }
+}
+
+/// Whether the best score so far, `best`, can only be beaten by a network
+/// whose origin flight is within the tolerance: it has no validation miss
+/// and its own origin flight is within 0.1 and 1°. Every score of a network
+/// whose origin flight misses the tolerance starts with (misses ≥ 0,
+/// origin ≥ 1) and so compares greater.
+pub fn best_leaves_origin_only(best: Option<&Score>) -> bool {
+    best.is_some_and(|b| b.misses == 0 && b.origin == 0)
+}
+
+/// Whether the validation flights of a network whose origin flight is
+/// `origin` can decide if it replaces `best` (a run with a validation set):
+/// false only where [`best_leaves_origin_only`] and `origin` misses the
+/// tolerance, so that the evaluation may skip them and select the same
+/// network.
+pub fn validation_can_matter(best: Option<&Score>, origin: &Flight) -> bool {
+    !(best_leaves_origin_only(best) && origin_tier(origin) > 0)
+}
+
 /// A network's score: lower is better, compared field by field (the
 /// module documentation gives the order). Finite in every field, so that it
 /// survives the run's JSON.
@@ -244,13 +274,7 @@ pub fn score_confirmed(
     confirm: Option<&ValidationSummary>,
     energy: bool,
 ) -> Score {
-    let origin_tier = if origin.within(0.1, 1.0) {
-        0
-    } else if origin.outcome == Outcome::Landed.name() {
-        1
-    } else {
-        2
-    };
+    let origin_tier = origin_tier(origin);
     if val.flights == 0 {
         let cost = if energy { origin.e } else { origin.t };
         let dist = ((origin.x_t - 100.0).abs() / 0.1).max((origin.theta_t_deg - 45.0).abs());
@@ -348,6 +372,40 @@ mod tests {
             theta0: 0.0,
             rows: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_skipped_validation_never_hides_a_better_network() {
+        let good = flight("landed", 100.05, 45.5, 120.0, 3.0);
+        let near = flight("landed", 100.3, 45.0, 100.0, 0.5);
+        let oob = flight("out_of_bounds", 200.1, 0.0, 90.0, 1.0);
+        let perfect = ValidationSummary::of(&vec![Some(good.clone()); 4]);
+        let short = flight("landed", 98.0, 45.0, 110.0, 1.0);
+        let one_miss = ValidationSummary::of(&[Some(good.clone()), Some(short)]);
+        let best = score(&good, &perfect, false);
+        assert!(best_leaves_origin_only(Some(&best)));
+        assert!(!best_leaves_origin_only(None));
+        assert!(!best_leaves_origin_only(Some(&score(
+            &near, &perfect, false
+        ))));
+        assert!(!best_leaves_origin_only(Some(&score(
+            &good, &one_miss, false
+        ))));
+        for origin in [&near, &oob] {
+            assert!(!validation_can_matter(Some(&best), origin));
+            // Whatever its validation flights would have given, and with
+            // either cost (a faster or cheaper validation set included).
+            let fast = flight("landed", 100.0, 45.0, 90.0, 0.1);
+            let fast_set = ValidationSummary::of(&vec![Some(fast); 4]);
+            for val in [&perfect, &one_miss, &fast_set, &ValidationSummary::of(&[])] {
+                for energy in [false, true] {
+                    let b = score(&good, &perfect, energy);
+                    assert!(score(origin, val, energy) > b, "{origin:?} {val:?}");
+                }
+            }
+        }
+        assert!(validation_can_matter(Some(&best), &good));
+        assert!(validation_can_matter(None, &near));
     }
 
     #[test]

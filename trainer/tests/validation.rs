@@ -469,3 +469,104 @@ fn a_run_with_a_confirmation_set_logs_and_reports_it() {
     assert_eq!(report["validation"]["flights"], 2);
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// Skipping the validation flights that cannot change the selection (the
+/// default; `--eval-all` flies them all): the same training, the same
+/// selected network and the same origin flights, the validation columns
+/// left empty only where the origin flight missed 0.1 and 1° after a best
+/// network perfect on the validation set and within them from the origin.
+#[test]
+fn skipped_validation_flights_select_the_same_network() {
+    let d = tmp("skip");
+    let cfg = d.join("t.toml");
+    // The committed precise time policy perches from every start: the
+    // first evaluation (inside the warmup) sets a perfect best at once,
+    // then the gradient steps move the actor off the tolerance.
+    std::fs::write(
+        &cfg,
+        "hidden = [64, 64, 64]\nbatch_size = 16\nwarmup_steps = 1024\nmemory_size = 4096\nvalidation_starts = 4\nthreads = 1\nlearning_rate = 0.001\n",
+    )
+    .unwrap();
+    let src =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r200-precise.policy");
+    let train = |name: &str, extra: &[&str]| {
+        let run = d.join(name);
+        let mut args = vec![
+            "train".to_string(),
+            "--config".into(),
+            s(&cfg),
+            "--seed".into(),
+            "3".into(),
+            "--init-policy".into(),
+            s(&src),
+            "--eval-every".into(),
+            "1".into(),
+            "--keep-best".into(),
+            "--steps".into(),
+            "6000".into(),
+            "--run-dir".into(),
+            s(&run),
+            "--out".into(),
+            s(&run.join("p.policy")),
+        ];
+        args.extend(extra.iter().map(|x| x.to_string()));
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = glider(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        run
+    };
+    let all = train("all", &["--eval-all"]);
+    let skip = train("skip", &[]);
+    let read = |p: PathBuf| std::fs::read(p).unwrap();
+    assert_eq!(read(all.join("p.policy")), read(skip.join("p.policy")));
+    assert_eq!(
+        read(all.join("episodes.csv")),
+        read(skip.join("episodes.csv"))
+    );
+    let best = |r: &Path| {
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(r.join("run.json")).unwrap()).unwrap();
+        j["best"].clone()
+    };
+    assert_eq!(best(&all), best(&skip));
+    assert_eq!(best(&all)["score"]["misses"], 0);
+    let ra = trainer::study::read_evals(&all.join("evals.csv")).unwrap();
+    let rs = trainer::study::read_evals(&skip.join("evals.csv")).unwrap();
+    assert_eq!(ra.len(), rs.len());
+    // The loaded policy's own flights (no gradient step yet) set a best
+    // perfect on the validation set and within the tolerance at once.
+    assert!(
+        rs[0].lands_within(0.1, 1.0) && rs[0].val_within_1_5deg == 4,
+        "{:?}",
+        rs[0]
+    );
+    let mut skipped = 0;
+    for (a, b) in ra.iter().zip(&rs) {
+        assert_eq!(
+            (a.episode, &a.outcome, a.x_t, a.theta_t_deg, a.t, a.e),
+            (b.episode, &b.outcome, b.x_t, b.theta_t_deg, b.t, b.e)
+        );
+        assert_eq!(a.val_flights, 4);
+        // From then on the validation flights are flown exactly where the
+        // origin flight is within the tolerance, and give the same counts.
+        assert_eq!(b.val_flights > 0, b.lands_within(0.1, 1.0), "{b:?}");
+        if b.val_flights == 0 {
+            skipped += 1;
+        } else {
+            assert_eq!(
+                (
+                    a.val_within_1_5deg,
+                    a.val_within_0_1_1deg,
+                    a.val_mean_t.to_bits()
+                ),
+                (
+                    b.val_within_1_5deg,
+                    b.val_within_0_1_1deg,
+                    b.val_mean_t.to_bits()
+                )
+            );
+        }
+    }
+    assert!(skipped > 0, "no evaluation skipped its validation flights");
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -30,7 +30,10 @@ pub struct StudyArgs {
     pub max_cost: Option<f64>,
     /// Count an evaluation only if at least this share (0 to 1) of its
     /// held-out validation flights land within 1 and 5° as well (1: all of
-    /// them); 0 checks the origin flight alone.
+    /// them); 0 checks the origin flight alone. An evaluation whose
+    /// validation flights the run skipped (`val_flights` 0: its origin
+    /// flight missed 0.1 and 1°; `glider train --eval-all` flies them all)
+    /// never counts.
     #[arg(
         long,
         default_value_t = 0.0,

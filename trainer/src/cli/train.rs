@@ -62,6 +62,15 @@ pub struct TrainArgs {
     /// ≈ 190 ms: 33 flights every 10 episodes cost ≈ 9%.
     #[arg(long, default_value_t = 10)]
     pub eval_every: u64,
+    /// Fly the validation set at every evaluation. Without it, once the
+    /// best network perches from every validation start and lands within
+    /// 0.1 and 1° from the origin, an evaluation whose origin flight misses
+    /// that tolerance skips its validation flights (its `evals.csv` row has
+    /// `val_flights` 0): such a network cannot be selected, so the selection
+    /// and the training are the same, and most late evaluations cost one
+    /// flight instead of 33.
+    #[arg(long)]
+    pub eval_all: bool,
     /// Racer's lockstep schedule (`lockstep = true` in the config): acting
     /// and the Retrace refresh beside the gradient step on a second thread.
     #[arg(long)]
@@ -225,6 +234,7 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
             run_dir: a.run_dir.clone(),
             keep_best: a.keep_best,
             eval_every: a.eval_every,
+            eval_all: a.eval_all,
             init_policy: a.init_policy.clone(),
         },
     )?;
@@ -255,6 +265,7 @@ fn resume<A: Algorithm>(dir: &Path, a: &TrainArgs) -> Result<()> {
             keep_best: a.keep_best,
             // `auto` on a resume: the count the run picked.
             threads: a.threads.filter(|&t| t != 0),
+            eval_all: a.eval_all,
         },
     )?;
     train(run, a.minutes)

@@ -11,8 +11,8 @@ use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::validation::{
-    confirmation_set, needs_confirmation, score_confirmed, validation_set, Score, ValidationStart,
-    ValidationSummary,
+    best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,
+    validation_can_matter, validation_set, Score, ValidationStart, ValidationSummary,
 };
 use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
 use serde::{Deserialize, Serialize};
@@ -97,6 +97,12 @@ pub struct RunInfo {
     pub keep_best: bool,
     /// Evaluate every this many episodes.
     pub eval_every: u64,
+    /// Fly the validation set at every evaluation, also where its flights
+    /// cannot change the selection (`--eval-all`; see
+    /// [`validation_can_matter`]). The selection and the training are the
+    /// same either way; only the `val_*` columns of those rows differ.
+    #[serde(default)]
+    pub eval_all: bool,
     /// Wall-clock seconds spent up to the last checkpoint.
     pub wall_s: f64,
     /// The best evaluation so far.
@@ -150,7 +156,8 @@ pub fn pick_threads(rates: &[f64]) -> usize {
 
 mod eval;
 pub use eval::{
-    actor_net, evaluate, fly_evaluation, fly_summary, test_figures, TestReport, TEST_FLIGHTS,
+    actor_net, evaluate, fly_evaluation, fly_origin, fly_summary, test_figures, TestReport,
+    TEST_FLIGHTS,
 };
 
 /// The best periodic evaluation of a run.
@@ -178,6 +185,8 @@ pub struct Fresh {
     pub keep_best: bool,
     /// Evaluate every this many episodes.
     pub eval_every: u64,
+    /// Fly the validation set at every evaluation ([`RunInfo::eval_all`]).
+    pub eval_all: bool,
     /// Start the actor from this policy file
     /// ([`Algorithm::init_from_policy`]).
     pub init_policy: Option<PathBuf>,
@@ -194,6 +203,9 @@ pub struct Resume {
     pub keep_best: bool,
     /// Must match the run's.
     pub threads: Option<usize>,
+    /// Fly the validation set at every evaluation from now on
+    /// ([`RunInfo::eval_all`]; it does not change the result).
+    pub eval_all: bool,
 }
 
 /// One line of progress, after each episode.
@@ -347,6 +359,7 @@ impl<A: Algorithm> Run<A> {
             steps,
             keep_best: f.keep_best,
             eval_every: f.eval_every,
+            eval_all: f.eval_all,
             wall_s: 0.0,
             best: None,
             init_policy: f.init_policy,
@@ -404,6 +417,7 @@ impl<A: Algorithm> Run<A> {
         if let Some(o) = r.out {
             info.out = o;
         }
+        info.eval_all |= r.eval_all;
         if r.keep_best && !info.keep_best {
             return Err(RunError::Refused(
                 "--keep-best must be given when the run starts (the run did not keep its best evaluations)".into(),
@@ -512,8 +526,25 @@ impl<A: Algorithm> Run<A> {
             }
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
                 let (net, md) = actor_net(&algo)?;
+                // Once the best network is perfect on the validation set and
+                // within the tolerance from the origin, a network whose
+                // origin flight misses the tolerance cannot replace it: its
+                // validation flights are skipped (the row's `val_flights` is
+                // 0). The selection is the same as with them.
+                let best_score = info.best.as_ref().map(|b| &b.score);
                 let (f, val) =
-                    eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
+                    if !info.eval_all && !vset.is_empty() && best_leaves_origin_only(best_score) {
+                        let f = fly_origin(&net, &md, Precision::F64)?;
+                        let val = if validation_can_matter(best_score, &f) {
+                            eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?
+                        } else {
+                            ValidationSummary::of(&[])
+                        };
+                        (f, val)
+                    } else {
+                        eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?
+                    };
+                let skipped = !vset.is_empty() && val.flights == 0;
                 // A network perfect on the validation set is confirmed on
                 // the confirmation set (if the run has one).
                 let conf = if needs_confirmation(&val, cset.len()) {
@@ -530,7 +561,7 @@ impl<A: Algorithm> Run<A> {
                     conf.as_ref(),
                     shared.objective == Objective::Energy,
                 );
-                if info.best.as_ref().map_or(true, |b| sc < b.score) {
+                if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
                     if info.keep_best {
                         algo.save(&dir.join("best.bin"))?;
                     }

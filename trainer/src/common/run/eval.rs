@@ -52,13 +52,23 @@ pub fn fly_evaluation(
     set: &[ValidationStart],
 ) -> Result<(Flight, ValidationSummary), EvalError> {
     let (origin, flights) = rayon::join(
-        || {
-            let mut n = net.clone();
-            crate::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
-        },
+        || fly_origin(net, md, precision),
         || fly_each(net, md, precision, set),
     );
     Ok((origin?, ValidationSummary::of(&flights?)))
+}
+
+/// The origin flight of [`fly_evaluation`] alone, on this thread.
+///
+/// # Errors
+/// A flight that cannot be flown at all.
+pub fn fly_origin(
+    net: &ActorNet,
+    md: &Metadata,
+    precision: Precision,
+) -> Result<Flight, EvalError> {
+    let mut n = net.clone();
+    crate::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
 }
 
 /// The summary of `net`'s flights from the starts of `set` (the
