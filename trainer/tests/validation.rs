@@ -568,5 +568,54 @@ fn skipped_validation_flights_select_the_same_network() {
         }
     }
     assert!(skipped > 0, "no evaluation skipped its validation flights");
+    let since = |r: &Path| {
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(r.join("run.json")).unwrap()).unwrap();
+        j["perfect_since"].clone()
+    };
+    assert_eq!(since(&skip), rs[0].episode);
+    // Resumed halfway, the same rows (the wall-clock aside) and network.
+    let half = d.join("half");
+    let o = glider(&[
+        "train",
+        "--config",
+        &s(&cfg),
+        "--seed",
+        "3",
+        "--init-policy",
+        &s(&src),
+        "--eval-every",
+        "1",
+        "--keep-best",
+        "--steps",
+        "3000",
+        "--run-dir",
+        &s(&half),
+        "--out",
+        &s(&half.join("p.policy")),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = glider(&[
+        "train",
+        "--resume",
+        &s(&half),
+        "--steps",
+        "6000",
+        "--out",
+        &s(&half.join("p.policy")),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rh = trainer::study::read_evals(&half.join("evals.csv")).unwrap();
+    let no_wall = |v: &[trainer::study::EvalRow]| {
+        v.iter()
+            .map(|r| {
+                let mut r = r.clone();
+                r.wall_s = 0.0;
+                format!("{r:?}")
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(no_wall(&rs), no_wall(&rh));
+    assert_eq!(read(skip.join("p.policy")), read(half.join("p.policy")));
     std::fs::remove_dir_all(&d).ok();
 }

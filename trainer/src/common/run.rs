@@ -103,6 +103,14 @@ pub struct RunInfo {
     /// same either way; only the `val_*` columns of those rows differ.
     #[serde(default)]
     pub eval_all: bool,
+    /// The episode of the first evaluation whose network had no validation
+    /// miss and an origin flight within 0.1 and 1° (the best from then on
+    /// stays so, [`best_leaves_origin_only`]): the evaluations after it may
+    /// skip their validation flights. Kept here, not read off `best`, so
+    /// that a run resumed from a checkpoint older than this file replays
+    /// the same evaluations.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub perfect_since: Option<u64>,
     /// Wall-clock seconds spent up to the last checkpoint.
     pub wall_s: f64,
     /// The best evaluation so far.
@@ -360,6 +368,7 @@ impl<A: Algorithm> Run<A> {
             keep_best: f.keep_best,
             eval_every: f.eval_every,
             eval_all: f.eval_all,
+            perfect_since: None,
             wall_s: 0.0,
             best: None,
             init_policy: f.init_policy,
@@ -418,6 +427,14 @@ impl<A: Algorithm> Run<A> {
             info.out = o;
         }
         info.eval_all |= r.eval_all;
+        // A run from before `perfect_since`: its rows so far flew every
+        // validation set; from its best on, skip as a fresh run would.
+        if info.perfect_since.is_none() {
+            let b = info.best.as_ref();
+            if best_leaves_origin_only(b.map(|b| &b.score)) {
+                info.perfect_since = b.map(|b| b.episode);
+            }
+        }
         if r.keep_best && !info.keep_best {
             return Err(RunError::Refused(
                 "--keep-best must be given when the run starts (the run did not keep its best evaluations)".into(),
@@ -532,18 +549,20 @@ impl<A: Algorithm> Run<A> {
                 // validation flights are skipped (the row's `val_flights` is
                 // 0). The selection is the same as with them.
                 let best_score = info.best.as_ref().map(|b| &b.score);
-                let (f, val) =
-                    if !info.eval_all && !vset.is_empty() && best_leaves_origin_only(best_score) {
-                        let f = fly_origin(&net, &md, Precision::F64)?;
-                        let val = if validation_can_matter(best_score, &f) {
-                            eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?
-                        } else {
-                            ValidationSummary::of(&[])
-                        };
-                        (f, val)
+                let may_skip = !info.eval_all
+                    && !vset.is_empty()
+                    && info.perfect_since.is_some_and(|p| s.episode > p);
+                let (f, val) = if may_skip {
+                    let f = fly_origin(&net, &md, Precision::F64)?;
+                    let val = if validation_can_matter(best_score, &f) {
+                        eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?
                     } else {
-                        eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?
+                        ValidationSummary::of(&[])
                     };
+                    (f, val)
+                } else {
+                    eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?
+                };
                 let skipped = !vset.is_empty() && val.flights == 0;
                 // A network perfect on the validation set is confirmed on
                 // the confirmation set (if the run has one).
@@ -564,6 +583,9 @@ impl<A: Algorithm> Run<A> {
                 if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
                     if info.keep_best {
                         algo.save(&dir.join("best.bin"))?;
+                    }
+                    if info.perfect_since.is_none() && best_leaves_origin_only(Some(&sc)) {
+                        info.perfect_since = Some(s.episode);
                     }
                     info.best = Some(Best {
                         episode: s.episode,
