@@ -489,7 +489,7 @@ fn skipped_validation_flights_select_the_same_network() {
     .unwrap();
     let src =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r200-precise.policy");
-    let train = |name: &str, extra: &[&str]| {
+    let train = |name: &str, steps: &str, extra: &[&str]| {
         let run = d.join(name);
         let mut args = vec![
             "train".to_string(),
@@ -503,7 +503,7 @@ fn skipped_validation_flights_select_the_same_network() {
             "1".into(),
             "--keep-best".into(),
             "--steps".into(),
-            "6000".into(),
+            steps.into(),
             "--run-dir".into(),
             s(&run),
             "--out".into(),
@@ -515,21 +515,19 @@ fn skipped_validation_flights_select_the_same_network() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         run
     };
-    let all = train("all", &["--eval-all"]);
-    let skip = train("skip", &[]);
+    let all = train("all", "6000", &["--eval-all"]);
+    let skip = train("skip", "6000", &[]);
     let read = |p: PathBuf| std::fs::read(p).unwrap();
     assert_eq!(read(all.join("p.policy")), read(skip.join("p.policy")));
     assert_eq!(
         read(all.join("episodes.csv")),
         read(skip.join("episodes.csv"))
     );
-    let best = |r: &Path| {
-        let j: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(r.join("run.json")).unwrap()).unwrap();
-        j["best"].clone()
+    let run_json = |r: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(r.join("run.json")).unwrap()).unwrap()
     };
-    assert_eq!(best(&all), best(&skip));
-    assert_eq!(best(&all)["score"]["misses"], 0);
+    assert_eq!(run_json(&all)["best"], run_json(&skip)["best"]);
+    assert_eq!(run_json(&all)["best"]["score"]["misses"], 0);
     let ra = trainer::study::read_evals(&all.join("evals.csv")).unwrap();
     let rs = trainer::study::read_evals(&skip.join("evals.csv")).unwrap();
     assert_eq!(ra.len(), rs.len());
@@ -568,33 +566,9 @@ fn skipped_validation_flights_select_the_same_network() {
         }
     }
     assert!(skipped > 0, "no evaluation skipped its validation flights");
-    let since = |r: &Path| {
-        let j: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(r.join("run.json")).unwrap()).unwrap();
-        j["perfect_since"].clone()
-    };
-    assert_eq!(since(&skip), rs[0].episode);
+    assert_eq!(run_json(&skip)["perfect_since"], rs[0].episode);
     // Resumed halfway, the same rows (the wall-clock aside) and network.
-    let half = d.join("half");
-    let o = glider(&[
-        "train",
-        "--config",
-        &s(&cfg),
-        "--seed",
-        "3",
-        "--init-policy",
-        &s(&src),
-        "--eval-every",
-        "1",
-        "--keep-best",
-        "--steps",
-        "3000",
-        "--run-dir",
-        &s(&half),
-        "--out",
-        &s(&half.join("p.policy")),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let half = train("half", "3000", &[]);
     let o = glider(&[
         "train",
         "--resume",

@@ -552,18 +552,20 @@ impl<A: Algorithm> Run<A> {
                 let may_skip = !info.eval_all
                     && !vset.is_empty()
                     && info.perfect_since.is_some_and(|p| s.episode > p);
-                let (f, val) = if may_skip {
+                let (f, val, skipped) = if may_skip {
                     let f = fly_origin(&net, &md, Precision::F64)?;
-                    let val = if validation_can_matter(best_score, &f) {
-                        eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?
+                    if validation_can_matter(best_score, &f) {
+                        let val =
+                            eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?;
+                        (f, val, false)
                     } else {
-                        ValidationSummary::of(&[])
-                    };
-                    (f, val)
+                        (f, ValidationSummary::of(&[]), true)
+                    }
                 } else {
-                    eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?
+                    let (f, val) =
+                        eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
+                    (f, val, false)
                 };
-                let skipped = !vset.is_empty() && val.flights == 0;
                 // A network perfect on the validation set is confirmed on
                 // the confirmation set (if the run has one).
                 let conf = if needs_confirmation(&val, cset.len()) {

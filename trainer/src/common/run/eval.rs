@@ -72,7 +72,8 @@ pub fn fly_origin(
 }
 
 /// The summary of `net`'s flights from the starts of `set` (the
-/// confirmation set), in parallel as in [`fly_evaluation`].
+/// confirmation set, or the validation set after [`fly_origin`]), in
+/// parallel as in [`fly_evaluation`].
 ///
 /// # Errors
 /// A flight that cannot be flown at all.
