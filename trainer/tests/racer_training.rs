@@ -195,3 +195,35 @@ fn sigma_anneal_caps_sigma_on_its_schedule() {
     }
     assert!(free.sigma() > 0.3, "free σ {}", free.sigma());
 }
+
+/// A memory no longer than the warm-up (here equal to it) never holds
+/// exactly `warmup_steps` transitions again after its first eviction; the
+/// warm-up still ends with the episode that passes it, as for a longer
+/// memory.
+#[test]
+fn a_memory_as_long_as_the_warmup_starts_learning_after_it() {
+    let cfg = Config {
+        warmup_steps: 1024,
+        memory_size: Some(1024),
+        ..tiny(5)
+    };
+    let mut r = Racer::new(cfg).unwrap();
+    let mut passed = None;
+    while r.episodes < 40 {
+        let before = r.env_steps;
+        r.run_episode().unwrap();
+        if passed.is_none() && r.env_steps >= 1024 {
+            passed = Some(r.episodes);
+            assert!(before < 1024);
+            assert!(r.memory.total <= 1024, "{}", r.memory.total);
+        }
+        if passed.is_some_and(|p| r.episodes == p + 1) {
+            assert!(
+                r.grad_steps > 0,
+                "no gradient step in the episode after the warm-up"
+            );
+            return;
+        }
+    }
+    panic!("the warm-up did not end within 40 episodes: {passed:?}");
+}

@@ -45,7 +45,9 @@ pub struct Config {
     /// Replay memory size in transitions (2^19 ≈ 5·10⁵; Gu et al. 10⁶).
     pub memory_size: usize,
     /// Transitions gathered with the initial policy before the first
-    /// gradient step; the standardisation is taken from them (2^13, Racer's).
+    /// gradient step; the standardisation is taken from them (2^13, Racer's). For a
+    /// memory no longer than the warm-up plus an episode, the warm-up ends
+    /// once the run has flown `memory_size` steps.
     pub warmup_steps: usize,
     /// Gradient steps per environment step (1, as Racer's).
     pub updates_per_step: f64,

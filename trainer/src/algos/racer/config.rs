@@ -49,7 +49,9 @@ pub struct Config {
     /// [`Config::default_memory_size`] (2^17 time, 2^19 energy).
     pub memory_size: Option<usize>,
     /// Transitions gathered with the initial policy before the first
-    /// gradient step; the standardisation is taken from them (2^13).
+    /// gradient step; the standardisation is taken from them (2^13). For a
+    /// memory no longer than the warm-up plus an episode, the warm-up ends
+    /// once the run has flown `memory_size` steps.
     pub warmup_steps: usize,
     /// Gradient steps per environment step (1).
     pub updates_per_step: f64,
