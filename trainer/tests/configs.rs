@@ -44,18 +44,16 @@ fn same(file: &toml::Value, run: &toml::Value) -> bool {
     }
 }
 
-/// Racer's default `warmup_steps` (a run must go past it to train).
-const DEFAULT_WARMUP: i64 = 8192;
-
 fn check(path: &Path, scratch: &Path) {
     let name = path.file_stem().unwrap().to_string_lossy().into_owned();
     let dir = scratch.join(&name);
     let out = dir.join("p.policy");
     let file = table(path);
+    assert!(!file.is_empty(), "{} sets nothing", path.display());
     let warmup = file
         .get("warmup_steps")
         .and_then(|v| v.as_integer())
-        .unwrap_or(DEFAULT_WARMUP);
+        .unwrap_or(trainer::racer::Config::default().warmup_steps as i64);
     let steps = (warmup + 256).to_string();
     let o = Command::new(env!("CARGO_BIN_EXE_glider"))
         .args(["train", "--config"])
@@ -73,7 +71,6 @@ fn check(path: &Path, scratch: &Path) {
         String::from_utf8_lossy(&o.stderr)
     );
     let run = table(&dir.join("config.toml"));
-    assert!(!file.is_empty(), "{} sets nothing", path.display());
     for (key, value) in &file {
         let got = run
             .get(key)

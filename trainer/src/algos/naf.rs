@@ -345,12 +345,12 @@ impl Algorithm for Naf {
         let summary = flight.summary(self.episodes, self.env_steps, self.grad_steps, outcome);
         if outcome != Outcome::NonFinite {
             self.memory.push(ep, self.cfg.memory_size);
-            // The memory holds the warm-up, or has turned over (a memory no
-            // longer than the warm-up plus an episode might never hold
-            // exactly `warmup_steps` again after its first eviction).
             if self.norm.is_none()
-                && (self.memory.total >= self.cfg.warmup_steps
-                    || self.env_steps >= self.cfg.memory_size as u64)
+                && self.memory.warmed_up(
+                    self.cfg.warmup_steps,
+                    self.cfg.memory_size,
+                    self.env_steps,
+                )
             {
                 self.norm = Some(Standardizer::from_observations(self.memory.observations()));
             }

@@ -118,16 +118,6 @@ impl Stored for StoredEpisode {
     }
 }
 
-/// Whether the warm-up is over once an episode is stored: the memory holds
-/// `warmup_steps` transitions, or the run has flown at least `memory_size`
-/// steps. The second arm is for a memory no longer than the warm-up plus an
-/// episode (e.g. `memory_size = warmup_steps`): its first eviction leaves it
-/// below `warmup_steps`, and it might never hold exactly that many. Where the
-/// memory is longer, the first arm fires first and the run is what it was.
-fn warmed_up(stored: usize, env_steps: u64, cfg: &Config) -> bool {
-    stored >= cfg.warmup_steps || env_steps >= cfg.memory_size() as u64
-}
-
 impl StoredEpisode {
     fn refresh(&mut self, scale: f64, gamma: f64, lambda: f64, from: usize) {
         let v_end = if self.terminal {
@@ -275,7 +265,13 @@ impl Racer {
 
     fn store(&mut self, st: StoredEpisode) {
         self.memory.push(st, self.cfg.memory_size());
-        if self.norm.is_none() && warmed_up(self.memory.total, self.env_steps, &self.cfg) {
+        if self.norm.is_none()
+            && self.memory.warmed_up(
+                self.cfg.warmup_steps,
+                self.cfg.memory_size(),
+                self.env_steps,
+            )
+        {
             self.norm = Some(Standardizer::from_observations(self.memory.observations()));
         }
         self.reward_scale = self.memory.reward_scale();

@@ -67,6 +67,17 @@ impl<E: Stored> Memory<E> {
         self.total = s;
     }
 
+    /// Whether a warm-up of `warmup` transitions is over, for a memory of
+    /// `size` transitions after a run of `env_steps` environment steps: the
+    /// memory holds `warmup` transitions, or the run has flown `size` steps.
+    /// The second arm is for a memory no longer than the warm-up plus an
+    /// episode (e.g. `size = warmup`): its first eviction leaves it below
+    /// `warmup`, and it might never hold exactly that many again. Where the
+    /// memory is longer, the first arm fires first.
+    pub fn warmed_up(&self, warmup: usize, size: usize, env_steps: u64) -> bool {
+        self.total >= warmup || env_steps >= size as u64
+    }
+
     /// Episode and step of flat index `i` (< [`Memory::total`]).
     pub fn locate(&self, i: usize) -> (usize, usize) {
         let e = self.starts.partition_point(|&s| s <= i) - 1;
@@ -125,5 +136,22 @@ mod tests {
         assert_eq!((m.total, m.episodes.len()), (20, 1));
         assert_eq!(m.observations().count(), 21);
         assert_eq!(m.reward_scale(), 1.0);
+    }
+
+    #[test]
+    fn a_memory_as_long_as_the_warmup_is_warmed_up_once_it_turned_over() {
+        let ep = |n| Ep(n, vec![[0.0; N_FEATURES]; n + 1], vec![1.0; n]);
+        let mut m = Memory::default();
+        m.push(ep(6), 10);
+        assert!(!m.warmed_up(10, 10, 6));
+        // 6 + 6 > 10: the first episode goes, 6 < 10 are left.
+        m.push(ep(6), 10);
+        assert_eq!(m.total, 6);
+        assert!(m.warmed_up(10, 10, 12));
+        // A longer memory: the transitions held decide.
+        let mut m = Memory::default();
+        m.push(ep(6), 20);
+        m.push(ep(6), 20);
+        assert!(m.warmed_up(10, 20, 12) && !m.warmed_up(13, 20, 12));
     }
 }
