@@ -89,7 +89,8 @@ pub fn export_c(policy: &Path, dir: &Path) -> Result<(PathBuf, String), HarnessE
     let header = dir.join(format!("{stem}.h"));
     run(
         Command::new(glider_binary())
-            .args(["export", "--format", "c", "--policy"])
+            // The build directory is the tests' own: re-exported each run.
+            .args(["--force", "export", "--format", "c", "--policy"])
             .arg(policy)
             .arg("--out")
             .arg(&header),

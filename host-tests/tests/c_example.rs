@@ -112,6 +112,58 @@ fn c_example_on_qemu_refuses_a_corrupt_blob() {
     }
 }
 
+/// Two C files include one exported header: the file without
+/// `GLIDER_POLICY_DECLARE_ONLY` defines the array, the other declares it
+/// (one copy in the program); without the define in either, the program does
+/// not link (rather than store the bytes twice).
+#[test]
+fn exported_header_defines_the_array_once() {
+    let dir = host_tests::c_example::c_target_dir().join("two-files");
+    std::fs::create_dir_all(&dir).unwrap();
+    let policy = workspace_root().join("policies/time-b0.1-r200.policy");
+    let (header, id) = host_tests::c_example::export_c(&policy, &dir).unwrap();
+    let upper = id.to_ascii_uppercase();
+    let inc = format!("#include \"{}\"\n", header.display());
+    let a = dir.join("a.c");
+    let b = dir.join("b.c");
+    let b_declares = dir.join("b_declares.c");
+    std::fs::write(
+        &a,
+        format!("{inc}unsigned first(void) {{ return {id}[0]; }}\nunsigned last(void);\nint main(void) {{ return (first() == 0x47 && last() == {id}[{upper}_LEN - 1]) ? 0 : 1; }}\n"),
+    )
+    .unwrap();
+    let body = format!("unsigned last(void) {{ return {id}[{upper}_LEN - 1]; }}\n");
+    std::fs::write(
+        &b_declares,
+        format!("#define GLIDER_POLICY_DECLARE_ONLY\n{inc}{body}"),
+    )
+    .unwrap();
+    std::fs::write(&b, format!("{inc}{body}")).unwrap();
+    let exe = dir.join("two");
+    let cc = |second: &Path| {
+        Command::new("cc")
+            .args(["-std=c11", "-Wall", "-Wextra", "-Werror", "-o"])
+            .arg(&exe)
+            .arg(&a)
+            .arg(second)
+            .output()
+            .unwrap()
+    };
+    let ok = cc(&b_declares);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let run = Command::new(&exe).status().unwrap();
+    assert!(
+        run.success(),
+        "the array's first byte is the magic's G, both files see one array"
+    );
+    let twice = cc(&b);
+    assert!(!twice.status.success(), "two definitions must not link");
+}
+
 /// The generated header is valid C++ too (`extern "C"`, `enum : uint32_t`):
 /// flight stacks like PX4 and ArduPilot are C++.
 #[test]

@@ -131,7 +131,8 @@ fn run_eval(policy: &Path, x0: f64, theta0: f64, precision: &str, csv: Option<&P
         ])
         .args(["--precision", precision, "--json"]);
     if let Some(c) = csv {
-        cmd.arg("--out").arg(c);
+        // The test's own scratch file, rewritten for each policy.
+        cmd.arg("--out").arg(c).arg("--force");
     }
     let out = cmd.output().expect("run glider eval");
     assert!(

@@ -51,6 +51,9 @@ pub enum MetaError {
     /// The trajectory CSV itself could not be written.
     #[error(transparent)]
     Csv(#[from] crate::simulate::SimulateError),
+    /// An output that may not or cannot be written.
+    #[error(transparent)]
+    Output(#[from] crate::fsio::OutputError),
     /// The sidecar is not valid JSON of a [`FlightMeta`].
     #[error("{path} is not a trajectory sidecar")]
     Parse {
@@ -67,24 +70,16 @@ pub fn sidecar_path(csv: &Path) -> PathBuf {
     csv.with_extension("meta.json")
 }
 
-/// Writes the sidecar of `csv` (atomically: a temporary file renamed into place).
+/// Writes the sidecar of `csv` ([`crate::fsio::write_output`]: atomic, and
+/// an existing sidecar this run did not write is kept unless `--force`).
 ///
 /// # Errors
-/// [`MetaError::Io`].
+/// [`MetaError::Output`].
 pub fn write(csv: &Path, meta: &FlightMeta) -> Result<(), MetaError> {
     let path = sidecar_path(csv);
-    let err = |source| MetaError::Io {
-        action: "write",
-        path: path.display().to_string(),
-        source,
-    };
     let text = serde_json::to_string_pretty(meta).expect("a FlightMeta serialises") + "\n";
-    let tmp = path.with_extension("json.partial");
-    let res = std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, &path));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res.map_err(err)
+    crate::fsio::write_output(&path, text.as_bytes())?;
+    Ok(())
 }
 
 /// Reads the sidecar of `csv`, `None` if there is none.
@@ -116,6 +111,9 @@ pub fn read(csv: &Path) -> Result<Option<FlightMeta>, MetaError> {
 /// # Errors
 /// The CSV or the sidecar cannot be written.
 pub fn write_trajectory(csv: &Path, rows: &[Vec<f64>], meta: &FlightMeta) -> Result<(), MetaError> {
+    // Both outputs are checked before either is written.
+    crate::fsio::check_output(csv)?;
+    crate::fsio::check_output(&sidecar_path(csv))?;
     crate::simulate::write_csv(csv, &meta.columns, rows)?;
     if let Err(e) = write(csv, meta) {
         let _ = std::fs::remove_file(csv);

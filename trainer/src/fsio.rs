@@ -212,11 +212,26 @@ pub fn sync_dir(path: &Path) {
     }
 }
 
-/// An output that cannot be written ([`check_writable`]). As in
-/// [`InputError`], the OS error is part of the message, not a `source`.
+/// An output that cannot be written ([`check_writable`], [`check_output`],
+/// [`write_output`]). As in [`InputError`], the OS error is part of the
+/// message, not a `source`.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum OutputError {
+    /// The output exists and this process did not create it: the one rule
+    /// of every command (`--force` overwrites).
+    #[error("{path} exists; pass --force to overwrite it")]
+    Exists {
+        /// The path.
+        path: String,
+    },
+    /// The output path names a device, FIFO or socket (never written, even
+    /// with `--force`).
+    #[error("{path} exists and is not a regular file")]
+    NotAFile {
+        /// The path.
+        path: String,
+    },
     /// The output path is a directory.
     #[error("{path} is a directory")]
     IsDir {
@@ -296,9 +311,138 @@ pub fn check_writable(path: &Path) -> Result<(), OutputError> {
     })
 }
 
+/// Takes the exclusive `flock` of `f` without waiting: `Ok(false)` if
+/// another open file description holds it (the run directory's and a
+/// sweep cell's locks).
+///
+/// # Errors
+/// The OS error of `flock` other than `EWOULDBLOCK`.
+pub fn try_lock(f: &File) -> std::io::Result<bool> {
+    use std::os::unix::io::AsRawFd;
+    // SAFETY: flock on a file descriptor this `File` owns.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+        Ok(false)
+    } else {
+        Err(e)
+    }
+}
+
+static FORCE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// The files this process wrote with [`write_output`] (absolute paths): a
+/// command may replace what it created itself in this run.
+static CREATED: std::sync::Mutex<std::collections::BTreeSet<PathBuf>> =
+    std::sync::Mutex::new(std::collections::BTreeSet::new());
+
+/// Sets whether outputs that exist may be overwritten (the command line's
+/// `--force`, one flag for every command).
+pub fn set_force(force: bool) {
+    FORCE.store(force, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Whether `--force` was given ([`set_force`]).
+pub fn force() -> bool {
+    FORCE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+fn absolute(path: &Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
+}
+
+/// Whether this process created `path` with [`write_output`].
+pub fn created_here(path: &Path) -> bool {
+    CREATED
+        .lock()
+        .map(|c| c.contains(&absolute(path)))
+        .unwrap_or(false)
+}
+
+/// Checks, before any work, that `path` may be written by this command:
+/// [`check_writable`], and if it exists, that it is a regular file that this
+/// process created or `--force` was given ([`set_force`]).
+///
+/// # Errors
+/// [`OutputError::Exists`] (the message names `--force`),
+/// [`OutputError::NotAFile`], or [`check_writable`]'s.
+pub fn check_output(path: &Path) -> Result<(), OutputError> {
+    let shown = || path.display().to_string();
+    if let Ok(meta) = std::fs::symlink_metadata(path) {
+        if meta.is_dir() {
+            return Err(OutputError::IsDir { path: shown() });
+        }
+        let meta = std::fs::metadata(path).unwrap_or(meta);
+        if !meta.is_file() {
+            return Err(OutputError::NotAFile { path: shown() });
+        }
+        if !force() && !created_here(path) {
+            return Err(OutputError::Exists { path: shown() });
+        }
+    }
+    check_writable(path)
+}
+
+/// Writes an output file of a command: [`check_output`], its directory
+/// created if missing, then [`write_atomic`]; the path is remembered as
+/// created by this process.
+///
+/// # Errors
+/// [`OutputError`].
+pub fn write_output(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    check_output(path)?;
+    let shown = || path.display().to_string();
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|cause| OutputError::Create {
+            path: shown(),
+            cause,
+        })?;
+    }
+    write_atomic(path, bytes).map_err(|cause| OutputError::Write {
+        path: shown(),
+        cause,
+    })?;
+    if let Ok(mut c) = CREATED.lock() {
+        c.insert(absolute(path));
+    }
+    Ok(())
+}
+
+/// Says on standard error that a command wrote `path` (one `wrote …` line
+/// per file, every command).
+pub fn wrote(path: &Path) {
+    eprintln!("wrote {}", path.display());
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outputs_are_not_overwritten_unless_created_here() {
+        let dir = std::env::temp_dir().join(format!("glider-fsio-out-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let old = dir.join("old.txt");
+        std::fs::write(&old, b"user's").unwrap();
+        let e = write_output(&old, b"ours").unwrap_err();
+        assert!(matches!(e, OutputError::Exists { .. }), "{e}");
+        assert!(e.to_string().contains("--force"), "{e}");
+        assert_eq!(std::fs::read(&old).unwrap(), b"user's");
+        let new = dir.join("sub/new.txt");
+        write_output(&new, b"one").unwrap();
+        // What this process created it may replace.
+        write_output(&new, b"two").unwrap();
+        assert_eq!(std::fs::read(&new).unwrap(), b"two");
+        let e = check_output(Path::new("/dev/null")).unwrap_err();
+        assert!(matches!(e, OutputError::NotAFile { .. }), "{e}");
+        assert!(matches!(
+            check_output(&dir).unwrap_err(),
+            OutputError::IsDir { .. }
+        ));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn devices_and_fifos_are_refused_without_reading() {

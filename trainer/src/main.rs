@@ -7,6 +7,10 @@ mod cli;
 #[derive(Debug, Parser)]
 #[command(name = "glider", version, about)]
 struct Cli {
+    /// Overwrite output files that exist (without it, every command refuses
+    /// to replace a file it did not create in this run, before any work).
+    #[arg(long, global = true)]
+    force: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -34,7 +38,36 @@ enum Command {
 }
 
 fn main() {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) {
+                e.exit();
+            }
+            // One `error:` line, as for every other refusal (clap's own
+            // message without its usage and help hints), exit 2.
+            let text = e.render().to_string();
+            let line = text
+                .lines()
+                .find(|l| l.starts_with("error:"))
+                .unwrap_or("error: invalid arguments")
+                .to_string();
+            let tip = text
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("tip: "))
+                .map(|t| format!(" ({t})"))
+                .unwrap_or_default();
+            eprintln!("{line}{tip}");
+            std::process::exit(2);
+        }
+    };
+    trainer::fsio::set_force(cli.force);
     let result = match cli.command {
         Command::Simulate(a) => cli::simulate::run(a),
         Command::Plot(a) => cli::plot::run(a),

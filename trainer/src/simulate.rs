@@ -1,7 +1,7 @@
 //! Open-loop simulation: fly a given torque schedule and record the trajectory.
 
 use glider_core::{Episode, Objective, Outcome, Params, Real, State, TaskConfig};
-use std::io::Write;
+use std::fmt::Write as _;
 use std::path::Path;
 use thiserror::Error;
 
@@ -43,14 +43,9 @@ pub enum SimulateError {
     /// A torque given on the command line is not finite.
     #[error("torque {0} is not a finite number")]
     NonFiniteTorque(f64),
-    /// Writing the CSV failed.
-    #[error("cannot write {path}")]
-    Output {
-        /// The file.
-        path: String,
-        /// The OS error.
-        source: std::io::Error,
-    },
+    /// Writing the CSV failed, or it may not be overwritten.
+    #[error(transparent)]
+    Output(#[from] crate::fsio::OutputError),
 }
 
 /// The torque schedule: the k-th torque is held during [kΔt, (k+1)Δt), the
@@ -207,32 +202,26 @@ pub fn simulate_from<R: Real>(
     })
 }
 
-/// Writes the trajectory CSV atomically: to a temporary file beside `path`,
-/// renamed into place only when complete, so no partial CSV is left behind.
+/// Writes the trajectory CSV ([`crate::fsio::write_output`]: atomic, and an
+/// existing file this run did not write is kept unless `--force`).
 ///
 /// # Errors
-/// The file cannot be written.
+/// The file may not or cannot be written.
 pub fn write_csv(path: &Path, header: &str, rows: &[Vec<f64>]) -> Result<(), SimulateError> {
-    let err = |source| SimulateError::Output {
-        path: path.display().to_string(),
-        source,
-    };
-    let tmp = path.with_extension("csv.partial");
-    let res = (|| {
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
-        writeln!(f, "{header}")?;
-        for r in rows {
-            let line: Vec<String> = r.iter().map(|v| format!("{v:?}")).collect();
-            writeln!(f, "{}", line.join(","))?;
+    let mut text = String::with_capacity(64 * (rows.len() + 1));
+    text.push_str(header);
+    text.push('\n');
+    for r in rows {
+        for (i, v) in r.iter().enumerate() {
+            if i > 0 {
+                text.push(',');
+            }
+            let _ = write!(text, "{v:?}");
         }
-        f.flush()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+        text.push('\n');
     }
-    res.map_err(err)
+    crate::fsio::write_output(path, text.as_bytes())?;
+    Ok(())
 }
 
 /// The one-line summary printed after a flight.

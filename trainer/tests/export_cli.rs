@@ -51,10 +51,14 @@ fn c_and_rust_exports_round_trip() {
         );
         assert!(text.contains(&format!("CRC-32 {crc:#010x}")), "{format}");
         match format {
-            "c" => assert!(text.contains(&format!(
-                "static const uint8_t time_b0_1_r200[{}] __attribute__((aligned(4))) = {{",
-                bytes.len()
-            ))),
+            "c" => {
+                assert!(text.contains(&format!("#define TIME_B0_1_R200_LEN {}u", bytes.len())));
+                assert!(text.contains("#ifndef GLIDER_POLICY_TIME_B0_1_R200_H"));
+                assert!(text.contains("extern const uint8_t time_b0_1_r200[TIME_B0_1_R200_LEN];"));
+                assert!(text.contains(
+                    "const uint8_t time_b0_1_r200[TIME_B0_1_R200_LEN] __attribute__((aligned(4))) = {"
+                ));
+            }
             _ => {
                 assert!(text.contains("#[repr(C, align(4))]"));
                 assert!(text.contains("pub static TIME_B0_1_R200: AlignedPolicy<"));

@@ -20,7 +20,8 @@ fn dir(name: &str) -> PathBuf {
 
 fn ok(o: &Output) -> String {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8(o.stdout.clone()).unwrap()
+    // Standard output and the `wrote …` line on standard error.
+    String::from_utf8(o.stdout.clone()).unwrap() + &String::from_utf8_lossy(&o.stderr)
 }
 
 /// A polygon of the SVG: its fill colour and its points.

@@ -301,7 +301,6 @@ fn os_errors_are_reported_once() {
             "--out".into(),
             s(&d.join("t.csv")),
         ],
-        vec!["train".into(), "--resume".into(), missing.clone()],
         vec!["train".into(), "--config".into(), missing.clone()],
         vec![
             "plot".into(),

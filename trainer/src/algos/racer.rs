@@ -542,7 +542,7 @@ impl Algorithm for Racer {
     }
 
     fn status(&self) -> String {
-        format!("σ {:.3} β {:.3}", self.sigma(), self.beta_ref)
+        format!("σ {:.3} ReF-ER β {:.3}", self.sigma(), self.beta_ref)
     }
 
     fn after_load(&mut self) {

@@ -24,7 +24,8 @@ pub struct EvalArgs {
     #[arg(long, value_enum, default_value_t = Precision::F64)]
     pub precision: Precision,
     /// Write the trajectory (t,x,y,theta,u,v,w,tau) to this CSV, and its
-    /// sidecar `.meta.json` (β, ρ*, Δt, substeps, precision, policy).
+    /// sidecar `.meta.json` (β, ρ*, Δt, substeps, precision, policy); both
+    /// are named on standard error (`wrote …`).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print the result as JSON.
@@ -37,6 +38,10 @@ pub struct EvalArgs {
 /// # Errors
 /// An unreadable or invalid policy file, invalid start, I/O.
 pub fn run(a: EvalArgs) -> Result<()> {
+    if let Some(out) = &a.out {
+        trainer::fsio::check_output(out)?;
+        trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(out))?;
+    }
     let bytes = read_policy(&a.policy)?;
     let f = fly(bytes.as_bytes(), a.x0, a.theta0, a.precision)?;
     if let Some(out) = &a.out {
@@ -54,6 +59,8 @@ pub fn run(a: EvalArgs) -> Result<()> {
             policy: Some(a.policy.display().to_string()),
         };
         write_trajectory(out, &f.rows, &meta)?;
+        trainer::fsio::wrote(out);
+        trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));
     }
     if a.json {
         writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&f)?)?;

@@ -1,7 +1,6 @@
 //! `glider export`: a policy file as a C array or a Rust static.
 use anyhow::{Context, Result};
 use clap::Args;
-use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::eval::read_policy;
 use trainer::export::{export_source, identifier, Format};
@@ -26,6 +25,7 @@ pub struct ExportArgs {
 /// # Errors
 /// An unreadable or invalid policy file, I/O.
 pub fn run(a: ExportArgs) -> Result<()> {
+    trainer::fsio::check_output(&a.out)?;
     let bytes = read_policy(&a.policy)?;
     let stem = a
         .policy
@@ -35,12 +35,11 @@ pub fn run(a: ExportArgs) -> Result<()> {
     let name = identifier(&stem, a.format);
     let text = export_source(bytes.as_bytes(), a.format, &name)
         .with_context(|| format!("{} is not a valid policy file", a.policy.display()))?;
-    std::fs::write(&a.out, text).with_context(|| format!("writing {}", a.out.display()))?;
-    writeln!(
-        std::io::stdout(),
+    trainer::fsio::write_output(&a.out, text.as_bytes())?;
+    eprintln!(
         "wrote {} ({} bytes as `{name}`)",
         a.out.display(),
         bytes.as_bytes().len()
-    )?;
+    );
     Ok(())
 }

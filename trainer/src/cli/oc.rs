@@ -170,7 +170,16 @@ mod with_ipopt {
 
     pub(super) fn run(a: OcArgs) -> Result<()> {
         if a.robustness {
+            trainer::fsio::check_output(&a.out.join("robustness.csv"))?;
             return robustness(&a);
+        }
+        // Every output is checked before the solve (which takes minutes).
+        let mut outputs = vec!["torques.txt", "trajectory.csv", "summary.json"];
+        if a.compare.is_some() {
+            outputs.push("compare.svg");
+        }
+        for name in outputs {
+            trainer::fsio::check_output(&a.out.join(name))?;
         }
         let clock = std::time::Instant::now();
         let turns = match a.turns.as_str() {
@@ -297,16 +306,16 @@ mod with_ipopt {
         for t in &torques {
             text.push_str(&format!("{t:?}\n"));
         }
-        std::fs::write(a.out.join("torques.txt"), text)?;
+        trainer::fsio::write_output(&a.out.join("torques.txt"), text.as_bytes())?;
         let rows: Vec<Vec<f64>> = rows.iter().map(|r| r.to_vec()).collect();
         write_csv(
             &a.out.join("trajectory.csv"),
             "t,x,y,theta,u,v,w,tau,node",
             &rows,
         )?;
-        std::fs::write(
-            a.out.join("summary.json"),
-            serde_json::to_string_pretty(&summary)? + "\n",
+        trainer::fsio::write_output(
+            &a.out.join("summary.json"),
+            (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
         )?;
         let mut out = std::io::stdout();
         for l in &summary.solves {

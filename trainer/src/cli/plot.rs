@@ -1,7 +1,6 @@
 //! `glider plot`.
 use anyhow::{bail, Result};
 use clap::{Args, ValueEnum};
-use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::plot::paper::{paper_figure, resolve_body, PaperSpec};
 
@@ -70,6 +69,10 @@ pub struct PlotArgs {
 /// Runs `glider plot`.
 pub fn run(a: PlotArgs) -> Result<()> {
     trainer::plot::render::Format::of(&a.out)?;
+    trainer::fsio::check_output(&a.out)?;
+    if a.window == 0 {
+        bail!("--window must be at least 1 (episodes per moving mean), got 0");
+    }
     let title = |p: &PathBuf| {
         a.title.clone().unwrap_or_else(|| {
             p.file_name()
@@ -119,6 +122,6 @@ pub fn run(a: PlotArgs) -> Result<()> {
         (None, Some(t)) => trainer::plot::learning_curve_svg(t, &a.out, &title(t), a.window)?,
         _ => bail!("give --trajectory FILE or --training FILE"),
     }
-    writeln!(std::io::stdout(), "wrote {}{extra}", a.out.display())?;
+    eprintln!("wrote {}{extra}", a.out.display());
     Ok(())
 }

@@ -101,18 +101,22 @@ fn starts(spec: &str) -> Result<StartSet> {
     })
 }
 
+/// `--out` must not exist, be an empty directory, or (with `--force`) be
+/// a directory whose contents the finished study replaces as a whole.
 fn check_out(out: &Path) -> Result<()> {
     if out.exists() {
-        let empty = out.is_dir()
-            && std::fs::read_dir(out)
-                .with_context(|| format!("cannot read {}", out.display()))?
-                .next()
-                .is_none();
-        if !empty {
-            bail!(
-                "--out {} exists and is not an empty directory; choose another or remove it",
-                out.display()
-            );
+        if !out.is_dir() {
+            bail!("--out {} exists and is not a directory", out.display());
+        }
+        let empty = std::fs::read_dir(out)
+            .with_context(|| format!("cannot read {}", out.display()))?
+            .next()
+            .is_none();
+        if !empty && !trainer::fsio::force() {
+            return Err(trainer::fsio::OutputError::Exists {
+                path: out.display().to_string(),
+            }
+            .into());
         }
     }
     Ok(())
@@ -131,6 +135,9 @@ pub fn run_cli(a: RobustnessArgs) -> Result<()> {
         precision: a.precision,
     };
     study.check()?;
+    if let Some(b) = a.quantize.iter().find(|&&b| !(1..=32).contains(&b)) {
+        bail!("--quantize must be 1 to 32 bits (2^b torque levels), got {b}");
+    }
     if a.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
@@ -217,17 +224,24 @@ fn write_all(
     let write = || -> Result<()> {
         std::fs::create_dir_all(&tmp)
             .with_context(|| format!("cannot create {}", tmp.display()))?;
-        let mut w = csv::Writer::from_path(tmp.join("flights.csv"))
-            .with_context(|| format!("cannot write {}", tmp.join("flights.csv").display()))?;
+        let mut w = csv::Writer::from_writer(Vec::new());
         for f in &result.flights {
             w.serialize(f)?;
         }
-        w.flush()?;
-        std::fs::write(
-            tmp.join("summary.json"),
-            serde_json::to_string_pretty(summary)? + "\n",
+        let flights = w
+            .into_inner()
+            .map_err(|e| anyhow::anyhow!("{}", e.error()))?;
+        let put = |name: &str, bytes: &[u8]| {
+            let p = tmp.join(name);
+            trainer::fsio::write_atomic(&p, bytes)
+                .with_context(|| format!("cannot write {}", p.display()))
+        };
+        put("flights.csv", &flights)?;
+        put(
+            "summary.json",
+            (serde_json::to_string_pretty(summary)? + "\n").as_bytes(),
         )?;
-        std::fs::write(tmp.join("summary.md"), report::markdown(summary))?;
+        put("summary.md", report::markdown(summary).as_bytes())?;
         let nominal = result.nominal_paths.first().cloned().unwrap_or_default();
         let exts: &[&str] = if png { &["svg", "png"] } else { &["svg"] };
         for ext in exts {
@@ -250,12 +264,24 @@ fn write_all(
                 "Landings: x_T against θ_T",
             )?;
         }
-        if out.exists() {
-            std::fs::remove_dir(out)
+        // An existing --out (empty, or replaced under --force) moves aside
+        // first and is removed only once the new results are in place.
+        let old = out.with_file_name(format!(".{name}.old-{}", std::process::id()));
+        let moved = out.exists();
+        if moved {
+            std::fs::rename(out, &old)
                 .with_context(|| format!("cannot replace {}", out.display()))?;
         }
-        std::fs::rename(&tmp, out)
-            .with_context(|| format!("cannot move the results to {}", out.display()))?;
+        if let Err(e) = std::fs::rename(&tmp, out) {
+            if moved {
+                let _ = std::fs::rename(&old, out);
+            }
+            return Err(e).with_context(|| format!("cannot move the results to {}", out.display()));
+        }
+        if moved {
+            let _ = std::fs::remove_dir_all(&old);
+        }
+        trainer::fsio::sync_dir(out);
         Ok(())
     };
     let r = write();

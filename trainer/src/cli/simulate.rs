@@ -36,7 +36,7 @@ pub struct SimulateArgs {
     #[arg(long, conflicts_with_all = ["x0", "theta0"], value_delimiter = ',',
           allow_negative_numbers = true, value_name = "X,Y,THETA,U,V,W")]
     pub start: Option<Vec<f64>>,
-    /// One torque held for the whole flight.
+    /// One torque held for the whole flight, in [−1, 1].
     #[arg(long, conflicts_with = "torques", allow_negative_numbers = true)]
     pub torque: Option<f64>,
     /// A file with one torque per line, the k-th held during [0.5k, 0.5(k+1)).
@@ -60,6 +60,27 @@ pub struct SimulateArgs {
 
 /// Runs `glider simulate`.
 pub fn run(a: SimulateArgs) -> Result<()> {
+    trainer::fsio::check_output(&a.out)?;
+    trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(&a.out))?;
+    if let Some(t) = a.torque {
+        if t.is_finite() && !(-1.0..=1.0).contains(&t) {
+            bail!("--torque must be in [-1, 1] (the controller's τ = tanh a), got {t}");
+        }
+    }
+    if a.start.is_none() {
+        let b = TaskConfig::<f64>::new(Objective::Time);
+        if !(a.unbounded || (a.x0 >= b.x_min && a.x0 <= b.x_max)) {
+            bail!(
+                "--x0 must be in [{}, {}] (the task's bounds; --unbounded lifts them), got {}",
+                b.x_min,
+                b.x_max,
+                a.x0
+            );
+        }
+        if !a.theta0.is_finite() {
+            bail!("--theta0 must be finite, got {}", a.theta0);
+        }
+    }
     let schedule = match (&a.torque, &a.torques) {
         (Some(t), None) => Schedule(vec![*t]),
         (None, Some(f)) => Schedule::from_file(f)?,
@@ -76,7 +97,9 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         unbounded: a.unbounded,
     };
     let start = match a.start.as_deref() {
-        None => State::at_rest(a.x0, 0.0, a.theta0),
+        // θ0 reduced as `glider eval` reduces it (a huge θ0 would freeze
+        // θ in f32: θ + Δθ = θ).
+        None => State::at_rest(a.x0, 0.0, trainer::eval::reduce_theta0(a.theta0)),
         Some(&[x, y, theta, u, v, w]) => State {
             x,
             y,
@@ -103,6 +126,8 @@ pub fn run(a: SimulateArgs) -> Result<()> {
         policy: None,
     };
     write_trajectory(&a.out, &rows, &meta)?;
+    trainer::fsio::wrote(&a.out);
+    trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(&a.out));
     writeln!(
         std::io::stdout(),
         "{}",

@@ -106,6 +106,11 @@ pub fn run(a: StudyArgs) -> Result<()> {
     if !(0.0..=1.0).contains(&a.val_share) {
         bail!("--val-share must be between 0 and 1, got {}", a.val_share);
     }
+    // The outputs last among the argument checks (a bad value is named
+    // first), all before any run is read.
+    for p in [&a.json, &a.svg, &a.landings_svg].into_iter().flatten() {
+        trainer::fsio::check_output(p)?;
+    }
     if a.block == 0 {
         bail!("--block must be at least 1");
     }
@@ -272,7 +277,8 @@ pub fn run(a: StudyArgs) -> Result<()> {
     }
     if let Some(p) = &a.json {
         let text = serde_json::to_string_pretty(&study)?;
-        std::fs::write(p, text + "\n").with_context(|| format!("writing {}", p.display()))?;
+        trainer::fsio::write_output(p, (text + "\n").as_bytes())?;
+        trainer::fsio::wrote(p);
     }
     if let Some(p) = &a.svg {
         let series: Vec<(String, Vec<(f64, f64)>)> = runs

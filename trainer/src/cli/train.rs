@@ -6,9 +6,11 @@ use glider_core::Objective;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use trainer::algos::{config_from_table, take_algo};
 use trainer::common::checkpoint::peek_algorithm;
-use trainer::common::run::{Fresh, Progress, Resume, Run, Trained, TEST_FLIGHTS};
+use trainer::common::run::{Fresh, Progress, Resume, Run, RunError, Trained, TEST_FLIGHTS};
 use trainer::common::{AlgoConfig, AlgoName, Algorithm};
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 
@@ -30,7 +32,7 @@ pub struct TrainArgs {
     #[arg(long, allow_negative_numbers = true)]
     pub rho: Option<f64>,
     /// Seed [config default: 1].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::whole_number)]
     pub seed: Option<u64>,
     /// Threads that split each gradient batch [config default: 2; the result
     /// depends on the count]. `auto` (or 0): measure the gradient steps/s on
@@ -39,8 +41,10 @@ pub struct TrainArgs {
     /// run.json). Run one training at a time on a 2-core machine.
     #[arg(long, value_parser = parse_threads)]
     pub threads: Option<usize>,
-    /// Policy file to write [default: policies/[ALGO-]OBJECTIVE-bBETA-rRHO.policy,
-    /// no prefix for racer].
+    /// Policy file to write (and its report NAME.json beside it) [default:
+    /// runs/NAME-sSEED/NAME.policy in the run directory, NAME =
+    /// [ALGO-]OBJECTIVE-bBETA-rRHO, no prefix for racer]. An existing file is
+    /// refused unless --force.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// A TOML file with any fields of the algorithm's training config (and
@@ -48,9 +52,11 @@ pub struct TrainArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Environment steps to train for, in total across resumes [default: 3,600,000].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::at_least_one)]
     pub steps: Option<u64>,
-    /// Run directory [default: `runs/<policy name>-s<seed>`].
+    /// Run directory [default: `runs/<policy name>-s<seed>`]. One training
+    /// at a time holds it (a lock); a directory that holds a run is refused
+    /// unless --resume or --force (which starts it over).
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
@@ -60,7 +66,7 @@ pub struct TrainArgs {
     /// the origin and the config's validation set (`validation_starts`,
     /// default 32). One flight costs ≈ 5 ms, an episode of training
     /// ≈ 190 ms: 33 flights every 10 episodes cost ≈ 9%.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, allow_negative_numbers = true, value_parser = super::at_least_one)]
     pub eval_every: u64,
     /// Fly the validation set at every evaluation. Without it, once the
     /// best network perches from every validation start and lands within
@@ -106,7 +112,7 @@ pub struct TrainArgs {
     /// Stop at the first episode end after this many minutes of wall-clock
     /// (counted across resumes), then export. Where it stops depends on the
     /// machine's speed; `--steps` with the reported step count reproduces it.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::positive)]
     pub minutes: Option<f64>,
     /// Start the network from this policy file instead of a random one (Racer):
     /// its hidden layers, its mean output and its input standardisation; V
@@ -122,16 +128,8 @@ pub struct TrainArgs {
 /// # Errors
 /// Invalid settings, I/O, a diverged run.
 pub fn run(a: TrainArgs) -> Result<()> {
-    // Argument checks first: nothing is created for a refused command.
-    if a.steps == Some(0) {
-        bail!("--steps must be at least 1");
-    }
-    if a.minutes.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
-        bail!("--minutes must be finite and positive");
-    }
-    if a.eval_every == 0 {
-        bail!("--eval-every must be at least 1");
-    }
+    // Argument checks first (the parsers refuse bad numbers): nothing is
+    // created for a refused command.
     let asked = match a.algo.as_deref() {
         None => None,
         Some(s) => match AlgoName::parse(s) {
@@ -140,6 +138,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
         },
     };
     if let Some(dir) = &a.resume {
+        trainer::common::run::check_resumable(dir)?;
         let name = peek_algorithm(&dir.join("checkpoint.bin"))?;
         let Some(algo) = AlgoName::parse(&name) else {
             bail!(
@@ -271,15 +270,47 @@ fn resume<A: Algorithm>(dir: &Path, a: &TrainArgs) -> Result<()> {
     train(run, a.minutes)
 }
 
+/// SIGINT and SIGTERM set the returned flag; the run stops at the end of
+/// the current episode, writes its checkpoint and logs, and the command
+/// exits 130. A second signal while it stops ends the process at once.
+fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&flag))?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    Ok(flag)
+}
+
 fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
-    let bar = ProgressBar::new(run.info.steps);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} steps, ETA {eta} | {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_position(run.algo.counters().env_steps);
+    let dir = run.dir.clone();
+    // With --minutes the bar counts the wall-clock (whichever of the steps
+    // and the minutes ends the run first, the bar shows the minutes).
+    let by_clock = minutes.map(|m| (m * 60.0).ceil() as u64);
+    let bar = match by_clock {
+        Some(s) => {
+            let bar = ProgressBar::new(s);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} s, ETA {eta} | {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar.set_position(run.info.wall_s as u64);
+            bar
+        }
+        None => {
+            let bar = ProgressBar::new(run.info.steps);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30} {pos}/{len} steps, ETA {eta} | {msg}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar.set_position(run.algo.counters().env_steps);
+            bar
+        }
+    };
     let quiet = bar.is_hidden();
-    let result = run.train(minutes, &mut |p: &Progress| {
+    let stop = stop_on_signals()?;
+    let result = run.train(minutes, Some(&stop), &mut |p: &Progress| {
         let msg = p.message();
         if quiet && p.episode % 50 == 0 {
             eprintln!(
@@ -287,19 +318,39 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
                 p.env_steps, p.steps, p.wall_s
             );
         }
-        bar.set_message(msg);
-        bar.set_position(p.env_steps.min(p.steps));
+        match by_clock {
+            Some(s) => {
+                bar.set_message(format!("{} steps | {msg}", p.env_steps));
+                bar.set_position((p.wall_s as u64).min(s));
+            }
+            None => {
+                bar.set_message(msg);
+                bar.set_position(p.env_steps.min(p.steps));
+            }
+        }
     });
     let t: Trained = match result {
         Ok(t) => {
             bar.finish();
             t
         }
+        Err(e @ RunError::Interrupted { .. }) => {
+            bar.abandon();
+            eprintln!("{e}");
+            std::process::exit(130);
+        }
         Err(e) => {
             bar.abandon();
             return Err(e.into());
         }
     };
+    trainer::fsio::wrote(&t.out);
+    trainer::fsio::wrote(&t.out.with_extension("json"));
+    eprintln!(
+        "run directory {} (config, checkpoint, logs; more steps: glider train --resume {} --steps N)",
+        dir.display(),
+        dir.display()
+    );
     let f = &t.eval_f64;
     writeln!(
         std::io::stdout(),

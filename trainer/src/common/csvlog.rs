@@ -6,9 +6,11 @@
 //! Numbers are written with Rust's shortest round-trip formatting (`{}`),
 //! `wall_s` with one decimal; the header is the rows' field names.
 
+pub use crate::common::checkpoint::LogMark;
 use crate::fsio::{read_text, write_atomic, InputError, MAX_CSV_BYTES};
 use serde::{de::DeserializeOwned, Deserialize, Serialize, Serializer};
 use std::fs::{File, OpenOptions};
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Why a log cannot be written or read.
@@ -39,6 +41,18 @@ pub enum LogError {
         path: PathBuf,
         /// The expected header.
         header: String,
+    },
+    /// A log that is not what the run's checkpoint recorded: resuming it
+    /// would lose or mix rows, so the resume is refused.
+    #[error(
+        "{path} does not match the run's checkpoint: {what}; the run cannot be resumed with it \
+         (restore the log, or start a fresh run)"
+    )]
+    Mismatch {
+        /// The file.
+        path: PathBuf,
+        /// What differs.
+        what: String,
     },
     /// A file that is missing, not a regular file, or too large.
     #[error(transparent)]
@@ -257,69 +271,80 @@ impl Row for EvalRow {
     }
 }
 
-fn parse_line<R: Row>(line: &str) -> Option<R> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .from_reader(line.as_bytes());
-    let headers = csv::StringRecord::from(R::HEADER.split(',').collect::<Vec<_>>());
-    let rec = rdr.records().next()?.ok()?;
-    if rec.len() != headers.len() {
-        return None;
-    }
-    rec.deserialize(Some(&headers)).ok()
-}
-
-/// An open log of rows `R`, appended to.
+/// An open log of rows `R`, appended to; it keeps the [`LogMark`] of what
+/// it holds (rows, bytes, CRC-32), which a checkpoint records so that a
+/// resume can verify the log is the one the checkpoint was written with.
 pub struct Log<R> {
     path: PathBuf,
-    w: csv::Writer<File>,
+    file: std::io::BufWriter<File>,
+    crc: crc32fast::Hasher,
+    mark: LogMark,
     _row: std::marker::PhantomData<R>,
 }
 
 impl<R: Row> Log<R> {
-    /// Creates the log with its header, or (`keep = Some(n)`) keeps the
-    /// header and the rows of episodes up to `n` of an existing one: drops
-    /// what a killed run wrote after its last checkpoint, including a line
-    /// cut short by the kill (the first line that is not a whole row ends
-    /// what is kept). The kept lines, unchanged, replace the file
-    /// atomically (never truncated in place), so a kill here leaves the old
-    /// file, which the next resume filters again.
+    /// Creates the log with its header (`keep = None`), or (`keep =
+    /// Some(mark)`, a resume) checks that the existing log begins with
+    /// exactly the bytes a checkpoint recorded — `mark.rows` whole rows
+    /// whose CRC-32 is `mark.crc` — and keeps them. What a killed run wrote
+    /// after its last checkpoint (rows of the episodes the resume replays,
+    /// or a line cut short by the kill) is dropped; the kept bytes,
+    /// unchanged, replace the file atomically (never truncated in place),
+    /// so a kill here leaves the old file.
     ///
     /// # Errors
-    /// [`LogError`].
-    pub fn open(path: &Path, keep: Option<u64>) -> Result<Self, LogError> {
+    /// [`LogError::Mismatch`] for a log that differs from what the
+    /// checkpoint recorded (edited, truncated, another run's); nothing is
+    /// changed then. [`LogError::Io`], [`LogError::Input`].
+    pub fn open(path: &Path, keep: Option<&LogMark>) -> Result<Self, LogError> {
         let io = |source| LogError::Io {
             path: path.to_path_buf(),
             source,
         };
-        let mut text = format!("{}\n", R::HEADER);
-        if let Some(keep) = keep {
-            let old = read_text(path, MAX_CSV_BYTES)?;
-            let mut lines = old.split_inclusive('\n');
-            if lines.next().map(str::trim_end) != Some(R::HEADER) {
-                return Err(LogError::Header {
+        let text = match keep {
+            None => format!("{}\n", R::HEADER),
+            Some(mark) => {
+                let old = read_text(path, MAX_CSV_BYTES)?;
+                let mismatch = |what: String| LogError::Mismatch {
                     path: path.to_path_buf(),
-                    header: R::HEADER.into(),
-                });
-            }
-            for line in lines {
-                let whole = line.ends_with('\n')
-                    && parse_line::<R>(line).is_some_and(|r| r.episode() <= keep);
-                if !whole {
-                    break;
+                    what,
+                };
+                let n = usize::try_from(mark.bytes).unwrap_or(usize::MAX);
+                let Some(kept) = old.get(..n) else {
+                    return Err(mismatch(format!(
+                        "it holds {} bytes, the checkpoint covers {} ({} rows): rows were removed",
+                        old.len(),
+                        mark.bytes,
+                        mark.rows
+                    )));
+                };
+                let crc = crc32fast::hash(kept.as_bytes());
+                let rows = kept.matches('\n').count().saturating_sub(1) as u64;
+                if crc != mark.crc || rows != mark.rows || !kept.starts_with(R::HEADER) {
+                    return Err(mismatch(format!(
+                        "its first {} bytes ({rows} rows) are not the {} rows the checkpoint \
+                         recorded (CRC-32 {crc:#010x}, recorded {:#010x}): the log was edited or \
+                         belongs to another run",
+                        mark.bytes, mark.rows, mark.crc
+                    )));
                 }
-                text.push_str(line);
+                kept.to_string()
             }
-        }
+        };
         write_atomic(path, text.as_bytes()).map_err(io)?;
         let f = OpenOptions::new().append(true).open(path).map_err(io)?;
-        let w = csv::WriterBuilder::new()
-            .has_headers(false)
-            .terminator(csv::Terminator::Any(b'\n'))
-            .from_writer(f);
+        let mut crc = crc32fast::Hasher::new();
+        crc.update(text.as_bytes());
+        let mark = LogMark {
+            rows: text.matches('\n').count().saturating_sub(1) as u64,
+            bytes: text.len() as u64,
+            crc: crc.clone().finalize(),
+        };
         Ok(Self {
             path: path.to_path_buf(),
-            w,
+            file: std::io::BufWriter::new(f),
+            crc,
+            mark,
             _row: std::marker::PhantomData,
         })
     }
@@ -327,12 +352,34 @@ impl<R: Row> Log<R> {
     /// Appends one row (buffered).
     ///
     /// # Errors
-    /// [`LogError::Csv`].
+    /// [`LogError::Csv`], [`LogError::Io`].
     pub fn write(&mut self, row: &R) -> Result<(), LogError> {
-        self.w.serialize(row).map_err(|source| LogError::Csv {
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(Vec::with_capacity(256));
+        w.serialize(row).map_err(|source| LogError::Csv {
             path: self.path.clone(),
             source,
-        })
+        })?;
+        let bytes = w.into_inner().map_err(|e| LogError::Io {
+            path: self.path.clone(),
+            source: std::io::Error::other(e.error().to_string()),
+        })?;
+        self.file.write_all(&bytes).map_err(|source| LogError::Io {
+            path: self.path.clone(),
+            source,
+        })?;
+        self.crc.update(&bytes);
+        self.mark.rows += 1;
+        self.mark.bytes += bytes.len() as u64;
+        self.mark.crc = self.crc.clone().finalize();
+        Ok(())
+    }
+
+    /// What the log holds so far (after [`Log::sync`], what is on disk).
+    pub fn mark(&self) -> LogMark {
+        self.mark
     }
 
     /// Writes the buffered rows and syncs them to the disk.
@@ -344,8 +391,8 @@ impl<R: Row> Log<R> {
             path: self.path.clone(),
             source,
         };
-        self.w.flush().map_err(io)?;
-        self.w.get_ref().sync_data().map_err(io)
+        self.file.flush().map_err(io)?;
+        self.file.get_ref().sync_data().map_err(io)
     }
 }
 
@@ -403,10 +450,16 @@ mod tests {
             conf_within_1_5deg: 7,
         };
         let mut log = Log::<EvalRow>::open(&p, None).unwrap();
+        let mut at3 = None;
         for e in 1..=4 {
             log.write(&row(e)).unwrap();
+            if e == 3 {
+                at3 = Some(log.mark());
+            }
         }
         log.sync().unwrap();
+        let at3 = at3.unwrap();
+        assert_eq!(at3.rows, 3);
         let text = std::fs::read_to_string(&p).unwrap();
         // The format-string layout: `{}` numbers, one decimal for wall_s.
         assert!(
@@ -418,14 +471,25 @@ mod tests {
         let back = read::<EvalRow>(&p).unwrap();
         assert_eq!(back.len(), 4);
         assert_eq!(back[1].x_t, 100.05);
-        // A cut line and later episodes are dropped on resume.
+        // An edited row before the mark is refused, and the file is kept.
+        let edited = text.replacen("\n2,20,", "\nx,20,", 1);
+        std::fs::write(&p, &edited).unwrap();
+        let e = Log::<EvalRow>::open(&p, Some(&at3)).err().unwrap();
+        assert!(matches!(e, LogError::Mismatch { .. }), "{e}");
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), edited);
+        // So is a log cut before the mark.
+        let cut = &text[..at3.bytes as usize - 10];
+        std::fs::write(&p, cut).unwrap();
+        let e = Log::<EvalRow>::open(&p, Some(&at3)).err().unwrap();
+        assert!(e.to_string().contains("rows were removed"), "{e}");
+        // A cut line and later episodes past the mark are dropped on resume.
         std::fs::write(&p, format!("{text}5,50,3,1.3,lan")).unwrap();
-        drop(Log::<EvalRow>::open(&p, Some(3)).unwrap());
-        let kept = read::<EvalRow>(&p).unwrap();
-        assert_eq!(
-            kept.iter().map(|r| r.episode).collect::<Vec<_>>(),
-            [1, 2, 3]
-        );
+        let mut again = Log::<EvalRow>::open(&p, Some(&at3)).unwrap();
+        assert_eq!(again.mark(), at3);
+        again.write(&row(4)).unwrap();
+        again.sync().unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), text);
+        drop(again);
         // A log from before the validation set still reads.
         std::fs::write(&p, "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n1,2,3,4.0,landed,100,45,120,1\n").unwrap();
         let old = read::<EvalRow>(&p).unwrap();
@@ -442,10 +506,7 @@ mod tests {
         assert_eq!((old[0].val_within_1_5deg, old[0].conf_flights), (31, 0));
         // Another header is refused.
         std::fs::write(&p, "a,b\n1,2\n").unwrap();
-        assert!(matches!(
-            Log::<EvalRow>::open(&p, Some(3)),
-            Err(LogError::Header { .. })
-        ));
+        assert!(matches!(read::<EvalRow>(&p), Err(LogError::Header { .. })));
         std::fs::remove_dir_all(&d).ok();
     }
 }

@@ -2,6 +2,10 @@
 //! whole episodes, oldest removed first once more than the memory's size
 //! in transitions are held, sampled uniformly by flat step index.
 
+/// The largest replay memory a config may ask for, in transitions (2^24:
+/// gigabytes of memory; the paper's is 2^18).
+pub const MAX_MEMORY_SIZE: usize = 1 << 24;
+
 use glider_core::N_FEATURES;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;

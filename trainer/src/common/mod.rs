@@ -441,10 +441,31 @@ pub trait Algorithm: Sized + Serialize + DeserializeOwned {
     /// # Errors
     /// [`TrainError::Checkpoint`] or an invalid config.
     fn load(path: &std::path::Path) -> Result<Self, TrainError> {
-        let mut a: Self = checkpoint::load(path)?;
+        Self::load_marked(path).map(|(a, _)| a)
+    }
+
+    /// [`Algorithm::save`] for a training run: the checkpoint's header
+    /// records the run's id and how far its logs are written.
+    ///
+    /// # Errors
+    /// [`TrainError::Checkpoint`].
+    fn save_marked(
+        &self,
+        path: &std::path::Path,
+        mark: &checkpoint::RunMark,
+    ) -> Result<(), TrainError> {
+        Ok(checkpoint::save_marked(self, path, mark)?)
+    }
+
+    /// [`Algorithm::load`] and the run mark of the checkpoint.
+    ///
+    /// # Errors
+    /// [`TrainError::Checkpoint`] or an invalid config.
+    fn load_marked(path: &std::path::Path) -> Result<(Self, checkpoint::RunMark), TrainError> {
+        let (mut a, mark): (Self, _) = checkpoint::load_marked(path)?;
         a.config().validate()?;
         a.after_load();
-        Ok(a)
+        Ok((a, mark))
     }
 }
 

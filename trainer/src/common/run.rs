@@ -5,11 +5,12 @@
 //! the export of the policy file with its JSON report. `glider train` is a
 //! thin layer over [`Run`].
 
+use crate::common::checkpoint::{parse_run_id, RunMark};
 use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
-use crate::fsio::{check_writable, read_text, write_atomic, MAX_CONFIG_BYTES};
+use crate::fsio::{check_output, read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::validation::{
     best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,
     validation_can_matter, validation_set, Score, ValidationStart, ValidationSummary,
@@ -18,6 +19,7 @@ use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Default training budget in environment steps: about what the 2-core
@@ -84,6 +86,136 @@ pub enum RunError {
     /// The test-set flights of the exported policy.
     #[error("test-set flights")]
     Test(#[source] crate::robustness::RobustnessError),
+    /// Another training holds the run directory's lock.
+    #[error("run directory {dir} is in use by another training ({holder}); wait for it or use another --run-dir")]
+    Busy {
+        /// The run directory.
+        dir: PathBuf,
+        /// Who holds it, as its lock file says (`PID n`).
+        holder: String,
+    },
+    /// Stopped by SIGINT or SIGTERM: the checkpoint and the logs are written.
+    #[error(
+        "interrupted after episode {episodes}: checkpoint and logs written; resume with: \
+         glider train --resume {}",
+        dir.display()
+    )]
+    Interrupted {
+        /// The run directory.
+        dir: PathBuf,
+        /// Episodes finished (all in the checkpoint).
+        episodes: u64,
+    },
+}
+
+/// The files of a run directory that belong to the run: a fresh run
+/// refuses a directory holding any of them (unless `--force`, which removes
+/// them first).
+pub const RUN_FILES: [&str; 6] = [
+    "config.toml",
+    "run.json",
+    "checkpoint.bin",
+    "best.bin",
+    "episodes.csv",
+    "evals.csv",
+];
+
+/// The advisory lock a training holds on its run directory for its whole
+/// life (`DIR/train.lock`, holding the PID of the holder).
+#[derive(Debug)]
+pub struct RunLock {
+    file: std::fs::File,
+    path: PathBuf,
+}
+
+impl RunLock {
+    /// Takes the lock of run directory `dir` (which must exist).
+    ///
+    /// # Errors
+    /// [`RunError::Busy`] naming the holder's PID, or I/O.
+    pub fn take(dir: &Path) -> Result<Self, RunError> {
+        use std::io::Read as _;
+        let path = dir.join("train.lock");
+        let werr = |source| RunError::Write {
+            path: path.clone(),
+            source,
+        };
+        let mut f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(werr)?;
+        match crate::fsio::try_lock(&f) {
+            Ok(true) => {}
+            Ok(false) => {
+                let mut text = String::new();
+                let _ = f.read_to_string(&mut text);
+                let holder = match text.trim() {
+                    "" => "its lock is held".to_string(),
+                    t => t.to_string(),
+                };
+                return Err(RunError::Busy {
+                    dir: dir.to_path_buf(),
+                    holder,
+                });
+            }
+            Err(e) => return Err(werr(e)),
+        }
+        Ok(Self { file: f, path })
+    }
+
+    /// Writes this process's PID into the lock file (once the run has
+    /// passed its checks: a refused command changes nothing).
+    ///
+    /// # Errors
+    /// I/O.
+    pub fn claim(&mut self) -> Result<(), RunError> {
+        use std::io::{Seek as _, Write as _};
+        let werr = |source| RunError::Write {
+            path: self.path.clone(),
+            source,
+        };
+        self.file.set_len(0).map_err(werr)?;
+        self.file.rewind().map_err(werr)?;
+        writeln!(self.file, "PID {}", std::process::id()).map_err(werr)
+    }
+}
+
+/// Checks that `dir` is a run directory with a checkpoint, saying what to
+/// do if not.
+///
+/// # Errors
+/// [`RunError::Refused`].
+pub fn check_resumable(dir: &Path) -> Result<(), RunError> {
+    if !dir.is_dir() {
+        return Err(RunError::Refused(format!(
+            "--resume {}: no such run directory",
+            dir.display()
+        )));
+    }
+    if !dir.join("checkpoint.bin").exists() {
+        return Err(RunError::Refused(format!(
+            "--resume {}: the run has no checkpoint yet (it stopped before its first, \
+             `checkpoint_every` episodes in); start it again without --resume (--force \
+             replaces what it left)",
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// A fresh random run id (32 hexadecimal digits), from the OS's entropy.
+fn new_run_id() -> String {
+    use rand::RngCore as _;
+    let mut id = [0u8; crate::common::checkpoint::RUN_ID_LEN];
+    rand::rngs::OsRng.fill_bytes(&mut id);
+    RunMark {
+        run_id: id,
+        ..RunMark::default()
+    }
+    .run_id_hex()
 }
 
 /// What a run directory remembers besides the checkpoint (`run.json`).
@@ -122,6 +254,15 @@ pub struct RunInfo {
     /// (`--threads auto`); the count itself is in `config.toml`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub thread_pick: Option<ThreadPick>,
+    /// The run's id (32 hexadecimal digits, drawn when it starts); every
+    /// checkpoint of the run records it, so a checkpoint copied from another
+    /// run is refused.
+    #[serde(default)]
+    pub run_id: String,
+    /// CRC-32 of the policy file this run exported last (a resume may
+    /// replace that file; any other existing file needs `--force`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exported_crc: Option<u32>,
 }
 
 /// The measurement behind a thread count picked at run time
@@ -182,8 +323,9 @@ pub struct Best {
 /// How a fresh run is set up (besides the algorithm's config).
 #[derive(Clone, Debug, Default)]
 pub struct Fresh {
-    /// Policy file [default: `policies/[ALGO-]OBJECTIVE-bBETA-rRHO.policy`,
-    /// the algorithm's name left out for Racer].
+    /// Policy file [default: `runs/NAME-sSEED/NAME.policy` in the run
+    /// directory, NAME = `[ALGO-]OBJECTIVE-bBETA-rRHO`, the algorithm's
+    /// name left out for Racer].
     pub out: Option<PathBuf>,
     /// Environment steps [default: [`DEFAULT_STEPS`]].
     pub steps: Option<u64>,
@@ -258,6 +400,8 @@ impl Progress {
 pub struct Trained {
     /// The policy file written.
     pub out: PathBuf,
+    /// CRC-32 of its bytes.
+    pub policy_crc: u32,
     /// Its deterministic flight from the origin, f64 body.
     pub eval_f64: Flight,
     /// The same at f32.
@@ -282,7 +426,10 @@ pub struct Run<A> {
     pub dir: PathBuf,
     /// `run.json`.
     pub info: RunInfo,
-    resumed: bool,
+    /// The checkpoint's record of the logs (a resumed run).
+    resumed: Option<RunMark>,
+    /// Held for the run's life.
+    _lock: RunLock,
 }
 
 fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), RunError> {
@@ -296,20 +443,29 @@ fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), RunError> {
     })
 }
 
-/// The default policy file of a config trained by `algo`.
-pub fn default_out(algo: &str, cfg: &impl AlgoConfig) -> PathBuf {
+/// The default name of a config trained by `algo`:
+/// `[ALGO-]OBJECTIVE-bBETA-rRHO` (no prefix for Racer).
+pub fn default_name(algo: &str, cfg: &impl AlgoConfig) -> String {
     let s = cfg.shared();
     let prefix = if algo == "racer" {
         String::new()
     } else {
         format!("{algo}-")
     };
-    PathBuf::from(format!(
-        "policies/{prefix}{}-b{}-r{}.policy",
+    format!(
+        "{prefix}{}-b{}-r{}",
         s.objective.name(),
         s.body_beta,
         s.body_rho
-    ))
+    )
+}
+
+/// The default policy file of a config trained by `algo`: in its default
+/// run directory, `runs/NAME-sSEED/NAME.policy` ([`default_name`]), so a
+/// training never writes into `policies/` unless asked to.
+pub fn default_out(algo: &str, cfg: &impl AlgoConfig) -> PathBuf {
+    let name = default_name(algo, cfg);
+    PathBuf::from(format!("runs/{name}-s{}/{name}.policy", cfg.shared().seed))
 }
 
 impl<A: Algorithm> Run<A> {
@@ -344,7 +500,14 @@ impl<A: Algorithm> Run<A> {
         let dir = f
             .run_dir
             .unwrap_or_else(|| PathBuf::from(format!("runs/{stem}-s{}", s.seed)));
-        check_writable(&out)?;
+        check_output(&out)?;
+        check_output(&out.with_extension("json"))?;
+        if dir.exists() && !dir.is_dir() {
+            return Err(RunError::Refused(format!(
+                "--run-dir {} exists and is not a directory",
+                dir.display()
+            )));
+        }
         let mut algo = A::new(cfg)?;
         if let Some(p) = &f.init_policy {
             let bytes = crate::fsio::read_regular(p, crate::fsio::MAX_POLICY_BYTES)?;
@@ -355,6 +518,30 @@ impl<A: Algorithm> Run<A> {
             path: dir.clone(),
             source,
         })?;
+        // The lock first: of two trainings started into one directory, the
+        // second is refused here, naming the first. Taking it changes no
+        // file (the PID is written once the run starts).
+        let lock = RunLock::take(&dir)?;
+        let held: Vec<&str> = RUN_FILES
+            .iter()
+            .copied()
+            .filter(|n| dir.join(n).exists())
+            .collect();
+        if !held.is_empty() {
+            if !crate::fsio::force() {
+                return Err(RunError::Refused(format!(
+                    "run directory {} holds a run ({}): continue it with --resume {}, or pass \
+                     --force to start it over (its checkpoint and logs are then removed)",
+                    dir.display(),
+                    held.join(", "),
+                    dir.display()
+                )));
+            }
+            for n in held {
+                let p = dir.join(n);
+                std::fs::remove_file(&p).map_err(|source| RunError::Write { path: p, source })?;
+            }
+        }
         let config_toml = dir.join("config.toml");
         let text = toml::to_string(algo.config()).map_err(RunError::Toml)?;
         let text = format!("algo = \"{}\"\n{text}", A::NAME);
@@ -373,12 +560,15 @@ impl<A: Algorithm> Run<A> {
             best: None,
             init_policy: f.init_policy,
             thread_pick,
+            run_id: new_run_id(),
+            exported_crc: None,
         };
         Ok(Self {
             algo,
             dir,
             info,
-            resumed: false,
+            resumed: None,
+            _lock: lock,
         })
     }
 
@@ -413,13 +603,30 @@ impl<A: Algorithm> Run<A> {
     /// [`RunError::Refused`] for a change that would alter the result, a
     /// damaged or another algorithm's checkpoint, I/O.
     pub fn resume(dir: &Path, r: Resume) -> Result<Self, RunError> {
-        let algo = A::load(&dir.join("checkpoint.bin"))?;
+        check_resumable(dir)?;
+        let ckpt = dir.join("checkpoint.bin");
+        let lock = RunLock::take(dir)?;
+        let (algo, mark) = A::load_marked(&ckpt)?;
         let run_json = dir.join("run.json");
         let text = read_text(&run_json, MAX_CONFIG_BYTES)?;
         let mut info: RunInfo = serde_json::from_str(&text).map_err(|source| RunError::Json {
             path: run_json.clone(),
             source,
         })?;
+        if parse_run_id(&info.run_id) != Some(mark.run_id) {
+            return Err(RunError::Refused(format!(
+                "{} belongs to run {}, but {} is run {}: a checkpoint from another run is \
+                 refused (it would continue that run and cut this run's logs)",
+                ckpt.display(),
+                mark.run_id_hex(),
+                run_json.display(),
+                if info.run_id.is_empty() {
+                    "(none)"
+                } else {
+                    &info.run_id
+                }
+            )));
+        }
         if let Some(s) = r.steps {
             info.steps = s;
         }
@@ -448,12 +655,22 @@ impl<A: Algorithm> Run<A> {
                 )));
             }
         }
-        check_writable(&info.out)?;
+        // The run may replace the policy file it exported itself (same
+        // bytes as it recorded); any other existing file needs --force.
+        let own = info.exported_crc.is_some_and(|crc| {
+            crate::fsio::read_regular(&info.out, crate::fsio::MAX_POLICY_BYTES)
+                .is_ok_and(|b| crc32fast::hash(&b) == crc)
+        });
+        if !own {
+            check_output(&info.out)?;
+        }
+        crate::fsio::check_writable(&info.out)?;
         Ok(Self {
             algo,
             dir: dir.to_path_buf(),
             info,
-            resumed: true,
+            resumed: Some(mark),
+            _lock: lock,
         })
     }
 
@@ -466,6 +683,7 @@ impl<A: Algorithm> Run<A> {
     pub fn train(
         self,
         minutes: Option<f64>,
+        stop: Option<&AtomicBool>,
         progress: &mut dyn FnMut(&Progress),
     ) -> Result<Trained, RunError> {
         let Run {
@@ -473,15 +691,21 @@ impl<A: Algorithm> Run<A> {
             dir,
             mut info,
             resumed,
+            _lock: mut lock,
         } = self;
+        let run_id = parse_run_id(&info.run_id).unwrap_or_default();
         let name = info
             .out
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "policy".into());
-        let keep = resumed.then_some(algo.counters().episodes);
-        let mut episodes_csv = Log::<EpisodeRow>::open(&dir.join("episodes.csv"), keep)?;
-        let mut evals_csv = Log::<EvalRow>::open(&dir.join("evals.csv"), keep)?;
+        let mut episodes_csv = Log::<EpisodeRow>::open(
+            &dir.join("episodes.csv"),
+            resumed.as_ref().map(|m| &m.episodes),
+        )?;
+        let mut evals_csv =
+            Log::<EvalRow>::open(&dir.join("evals.csv"), resumed.as_ref().map(|m| &m.evals))?;
+        lock.claim()?;
         let ckpt = dir.join("checkpoint.bin");
         let shared = algo.config().shared();
         let vset = validation_set(algo.config());
@@ -512,13 +736,25 @@ impl<A: Algorithm> Run<A> {
             // (strictly) than the best already recorded, so the result is
             // the uninterrupted one's.
             write_json(&dir.join("run.json"), info)?;
-            algo.save(&ckpt)?;
+            let mark = RunMark {
+                run_id,
+                episodes: ep.mark(),
+                evals: ev.mark(),
+            };
+            algo.save_marked(&ckpt, &mark)?;
             Ok(())
         };
         let deadline = minutes.map(|m| m * 60.0);
         while algo.counters().env_steps < info.steps {
             if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
                 break;
+            }
+            if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
+                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+                return Err(RunError::Interrupted {
+                    dir,
+                    episodes: algo.counters().episodes,
+                });
             }
             let s = match algo.run_episode() {
                 Ok(s) => s,
@@ -620,7 +856,11 @@ impl<A: Algorithm> Run<A> {
             }
         }
         save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
-        export(algo, &dir, &info, &name, &vset)
+        let trained = export(algo, &dir, &info, &name, &vset)?;
+        // Remember what was exported, so that a resume may replace it.
+        info.exported_crc = Some(trained.policy_crc);
+        write_json(&dir.join("run.json"), &info)?;
+        Ok(trained)
     }
 }
 
@@ -681,9 +921,10 @@ fn export<A: Algorithm>(
         let path = path.to_path_buf();
         move |source| RunError::Write { path, source }
     };
-    if let Some(parent) = info.out.parent() {
+    if let Some(parent) = info.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).map_err(write_err(parent))?;
     }
+    // The outputs were checked when the run started or resumed.
     write_atomic(&info.out, bytes.as_bytes()).map_err(write_err(&info.out))?;
     let c = exported.counters();
     let report = Report {
@@ -704,6 +945,7 @@ fn export<A: Algorithm>(
     };
     write_json(&info.out.with_extension("json"), &report)?;
     Ok(Trained {
+        policy_crc: crc32fast::hash(bytes.as_bytes()),
         out: info.out.clone(),
         eval_f64,
         eval_f32,

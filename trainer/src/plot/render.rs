@@ -117,7 +117,7 @@ pub fn render<F: Figure>(fig: &F, out: &Path) -> Result<(), PlotError> {
             encode_png(&buf, w, h).map_err(|e| draw_err(msg(e)))?
         }
     };
-    write_atomic(out, &bytes).map_err(|e| draw_err(msg(e)))
+    crate::fsio::write_atomic(out, &bytes).map_err(|e| draw_err(msg(e)))
 }
 
 fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, png::EncodingError> {
@@ -133,22 +133,4 @@ fn encode_png(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, png::EncodingError>
         wr.finish()?;
     }
     Ok(out)
-}
-
-/// Writes `bytes` to a hidden temporary file beside `path` and renames it
-/// into place; on failure the temporary file is removed.
-///
-/// # Errors
-/// The OS error.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.partial"));
-    let res = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
 }

@@ -47,6 +47,12 @@ pub fn paper_starts() -> Vec<State<f64>> {
         .collect()
 }
 
+impl From<crate::fsio::InputError> for RobustnessError {
+    fn from(e: crate::fsio::InputError) -> Self {
+        RobustnessError::StartInput(e)
+    }
+}
+
 /// Bad input to a robustness study.
 #[derive(Debug, thiserror::Error)]
 pub enum RobustnessError {
@@ -63,8 +69,10 @@ pub enum RobustnessError {
         source: csv::Error,
     },
     /// The start file is missing, not a regular file, or too large.
+    /// (The OS error is part of the message, not a `source`, so that an
+    /// error chain says it once.)
     #[error("start file: {0}")]
-    StartInput(#[from] crate::fsio::InputError),
+    StartInput(crate::fsio::InputError),
     /// A start state that cannot be flown.
     #[error("start {index} ({state}): {problem}")]
     BadStart {

@@ -113,6 +113,11 @@ pub fn resume_args(cell: &Cell) -> Vec<String> {
 /// its args pin `--threads`).
 pub fn fresh_args(cell: &Cell, threads: usize) -> Vec<String> {
     let mut out = cell.args.clone();
+    // The sweep owns its cells' run directories: a cell that failed before
+    // its first checkpoint starts over in its own directory.
+    if !out.iter().any(|a| a == "--force") {
+        out.push("--force".into());
+    }
     if flag_value(&out, "--threads").is_none() {
         out.extend(["--threads".into(), threads.to_string()]);
     }
@@ -151,22 +156,6 @@ pub enum Ran {
     Trained,
     /// It resumed from its checkpoint and finished.
     Resumed,
-}
-
-/// Takes the exclusive `flock` of `f` without waiting: `Ok(false)` if
-/// another open file description holds it.
-fn try_lock(f: &File) -> std::io::Result<bool> {
-    use std::os::unix::io::AsRawFd;
-    // SAFETY: flock on a file descriptor this `File` owns.
-    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-        return Ok(true);
-    }
-    let e = std::io::Error::last_os_error();
-    if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
-        Ok(false)
-    } else {
-        Err(e)
-    }
 }
 
 /// Sets up the spawned training: it dies with this thread (so a killed
@@ -234,7 +223,7 @@ pub fn run_cell(
         .write(true)
         .open(&lock_path)
         .map_err(|e| SweepError::io(&lock_path, e))?;
-    if !try_lock(&lock).map_err(|e| SweepError::io(&lock_path, e))? {
+    if !crate::fsio::try_lock(&lock).map_err(|e| SweepError::io(&lock_path, e))? {
         return Err(cerr(
             "is being run by another process (its .lock is held)".into(),
         ));

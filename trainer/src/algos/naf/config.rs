@@ -203,6 +203,13 @@ impl AlgoConfig for Config {
                 self.l2
             ));
         }
+        if self.memory_size > crate::common::memory::MAX_MEMORY_SIZE {
+            return Err(TrainError::InvalidConfig(format!(
+                "memory_size ({}) is larger than {} (2^24 transitions, gigabytes of memory)",
+                self.memory_size,
+                crate::common::memory::MAX_MEMORY_SIZE
+            )));
+        }
         if self.batch_size == 0 || self.batch_size > self.memory_size {
             return bad(format!(
                 "batch_size ({}) must lie in 1..=memory_size ({})",

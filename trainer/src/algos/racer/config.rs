@@ -347,6 +347,12 @@ impl AlgoConfig for Config {
             }
         }
         let memory = self.memory_size();
+        if memory > crate::common::memory::MAX_MEMORY_SIZE {
+            return bad(format!(
+                "memory_size ({memory}) is larger than {} (2^24 transitions, gigabytes of memory)",
+                crate::common::memory::MAX_MEMORY_SIZE
+            ));
+        }
         if self.batch_size > memory {
             return bad(format!(
                 "batch_size ({}) is larger than memory_size ({memory})",
