@@ -11,6 +11,12 @@
 #   - Debian package coinor-libipopt-dev (IPOPT 3.11 with MUMPS) for the
 #     optimal-control tests (`cargo test -p trainer --features oc`), run after
 #     the workspace tests when no extra arguments are given.
+#   - the Python bindings (python/, docs/python.md), run after the workspace
+#     tests when no extra arguments are given: a virtual environment in
+#     target/pyenv (python3 -m venv; needs python3 >= 3.9 with venv, and PyPI
+#     for maturin, numpy, gymnasium, pytest), the wheel built from ./python
+#     into it, then `pytest python/tests` (about 1 min with the build cached;
+#     a first build of the extension adds about 3 min on 2 cores).
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,4 +50,5 @@ fi
 cargo test --workspace --release "$@"
 if [ $# -eq 0 ]; then
   cargo test --release -p trainer --features oc --lib --test oc
+  scripts/test-python.sh
 fi
