@@ -27,8 +27,8 @@ class VecEnv(VectorEnv):
     (default, ``AutoresetMode.NEXT_STEP``: the step after an episode's end
     resets it, ignores its action and returns reward 0, not terminated) or
     ``"same_step"`` (``AutoresetMode.SAME_STEP``: the ending step returns the
-    new start's observation, the final one in ``info["final_obs"]``; what
-    Stable-Baselines3's ``VecEnv`` expects, see ``glider.sb3``).
+    new start's observation, the final one in ``info["final_obs"]``; the
+    convention of Stable-Baselines3's ``VecEnv``).
 
     ``info`` holds, for the environments whose episode ended in this step,
     ``outcome``, ``x_T``, ``theta_T`` (degrees), ``T`` and ``E`` arrays with
