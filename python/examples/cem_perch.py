@@ -11,19 +11,24 @@ layer, the policy file's "tanh" activation) from a diagonal Gaussian over
 their 145 parameters, flies each from the origin and from `--starts - 1`
 training-distribution starts in one glider.VecEnv (all flights in lockstep,
 in Rust threads), and refits the Gaussian to the best fifth by mean return
-(the paper's undiscounted reward of the time task). The network's actions
+(the paper's undiscounted reward; `--objective`, default energy). The network's actions
 are computed in numpy float32 during training; the exported file is then
 flown by `glider eval` (the project's controller, bit for bit what the
 microcontroller flies) and by the Python env with glider.Policy in the loop,
 and the two must agree exactly.
 
-What it reaches (measured on the project's shared 2-core VM, default
-settings, seed 0): after 40 generations (~2 minutes) the policy glides from
-the origin and lands at x_T ~ 100 (within a few units) with T ~ 130-140;
-perching at 45 degrees is not learned in this budget (the paper's Racer
-takes ~10^6 steps for that: `glider train`). `--quick` (3 generations of 16,
-a few seconds) only checks that the pipeline works end to end; it does not
-land near x = 100.
+What it reaches (measured on the project's 2-core VM while two other
+developers' builds shared it; default settings, seed 0, the energy task):
+after 40 generations (200 s, STEPS environment steps) the
+exported policy glides from the origin to x_T = 102.2 with T = 147.8 and
+E = 8.9 (the paper's energy-optimal Racer: x_T = 100, E = 4.3, perched at
+45 degrees); it does not perch (theta_T = 271 degrees): the perching angle is
+what the paper's Racer learns in ~10^6 steps (`glider train`). With
+`--objective time` the same budget lands short (x_T = 76 at T = 96): the time
+task's reward for gliding on is nearly cancelled by its time cost, and the
+landing bonus at x = 100 is too narrow for CEM to find it. `--quick` (3
+generations of 16 networks, a few seconds) only checks the pipeline end to
+end.
 """
 
 from __future__ import annotations
@@ -45,6 +50,8 @@ HIDDEN = 16
 MEAN = np.array([0, 0, 0, 50, -25, 0, 0], dtype=np.float32)
 SCALE = np.array([1, 1, 1, 0.02, 0.04, 1, 1], dtype=np.float32)
 N_PARAMS = HIDDEN * 7 + HIDDEN + HIDDEN + 1
+#: Environment steps flown so far (the training budget).
+ENV_STEPS = 0
 
 
 def unpack(theta: np.ndarray):
@@ -67,23 +74,25 @@ def actions(theta: np.ndarray, obs: np.ndarray) -> np.ndarray:
     return (np.einsum("pkh,poh->pko", h, w2) + b2[:, None, :])[..., 0]
 
 
-def evaluate(theta: np.ndarray, starts: int, seed: int, threads: int | None) -> np.ndarray:
+def evaluate(theta: np.ndarray, starts: int, seed: int, threads: int | None, objective: str) -> np.ndarray:
     """Mean return of each of the P networks over `starts` flights: from the
     origin and from the training starts of PerchEnv(seed=seed + k), k >= 1
     (the same starts for every network; one VecEnv of P per start)."""
     p = theta.shape[0]
-    env = glider.PerchEnv()
+    env = glider.PerchEnv(objective=objective)
     obs = np.zeros((p, starts, 7), dtype=np.float32)
     vecs = []
     for k in range(starts):
         env.reset(seed=seed + k, options={"start": "origin"} if k == 0 else None)
         # t_max 400: a network that hovers is cut off early (truncated).
-        v = glider.VecEnv(p, t_max=400.0, start=env.state.tolist(), threads=threads)
+        v = glider.VecEnv(p, objective=objective, t_max=400.0, start=env.state.tolist(), threads=threads)
         obs[:, k, :], _ = v.reset()
         vecs.append(v)
     ret = np.zeros((p, starts))
     alive = np.ones((p, starts), dtype=bool)
+    global ENV_STEPS
     while alive.any():
+        ENV_STEPS += int(alive.sum())
         a = actions(theta, obs)
         for k, v in enumerate(vecs):
             if not alive[:, k].any():
@@ -109,9 +118,10 @@ def main() -> int:
     ap.add_argument("--generations", type=int, default=40)
     ap.add_argument("--population", type=int, default=64)
     ap.add_argument("--starts", type=int, default=4, help="flights per network: the origin + training starts")
+    ap.add_argument("--objective", choices=["time", "energy"], default="energy")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)
-    ap.add_argument("--out", default="cem-time.policy")
+    ap.add_argument("--out", default="cem.policy")
     ap.add_argument("--quick", action="store_true", help="3 generations of 16 (CI)")
     args = ap.parse_args()
     if args.quick:
@@ -123,11 +133,11 @@ def main() -> int:
     t0 = time.perf_counter()
     for g in range(args.generations):
         theta = mu + sigma * rng.standard_normal((args.population, N_PARAMS))
-        fit = evaluate(theta, args.starts, args.seed + 1000 * g, args.threads)
+        fit = evaluate(theta, args.starts, args.seed + 1000 * g, args.threads, args.objective)
         elite = theta[np.argsort(fit)[-n_elite:]]
         mu = elite.mean(axis=0)
         sigma = elite.std(axis=0) + 0.02
-        print(f"generation {g + 1:3d}: best return {fit.max():8.2f}, mean {fit.mean():8.2f}  ({time.perf_counter() - t0:.0f} s)")
+        print(f"generation {g + 1:3d}: best return {fit.max():8.2f}, mean {fit.mean():8.2f}  ({ENV_STEPS} steps, {time.perf_counter() - t0:.0f} s)")
     w1, b1, w2, b2 = unpack(mu)
     out = pathlib.Path(args.out)
     policy = glider.write_policy(
@@ -137,7 +147,7 @@ def main() -> int:
         MEAN,
         SCALE,
         "tanh",
-        {"objective": "time", "beta": 0.1, "rho": 200.0, "seed": args.seed,
+        {"objective": args.objective, "beta": 0.1, "rho": 200.0, "seed": args.seed,
          "training_steps": args.generations},
         name="cem-example",
         overwrite=True,
@@ -152,7 +162,7 @@ def main() -> int:
     cli = json.loads(r.stdout)
     print(f"glider eval: {cli['outcome']}: x_T = {cli['x_t']:.3f}, theta_T = {cli['theta_t_deg']:.2f} deg, T = {cli['t']:.2f}")
     # ... and by the Python env with glider.Policy in the loop: the same bits.
-    env = glider.PerchEnv()
+    env = glider.PerchEnv(objective=args.objective)
     obs, _ = env.reset(options={"start": "origin"})
     while True:
         obs, _, term, trunc, info = env.step([policy.act(obs)])

@@ -11,6 +11,13 @@ use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 
+/// Most environments one [`VecEnv`] holds (a bigger request is refused
+/// rather than aborting the process when its memory runs out).
+pub const MAX_ENVS: usize = 1 << 22;
+
+/// Most threads one [`VecEnv`] starts.
+pub const MAX_THREADS: usize = 1024;
+
 /// How an ended episode is restarted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Autoreset {
@@ -230,10 +237,10 @@ impl VecEnv {
         threads: Option<usize>,
         autoreset_mode: &str,
     ) -> PyResult<Self> {
-        if n == 0 {
-            return Err(PyValueError::new_err(
-                "a VecEnv needs at least one environment (n >= 1)",
-            ));
+        if n == 0 || n > MAX_ENVS {
+            return Err(PyValueError::new_err(format!(
+                "a VecEnv holds 1 to {MAX_ENVS} environments, not {n}"
+            )));
         }
         let mode = match autoreset_mode {
             "next_step" => Autoreset::NextStep,
@@ -256,7 +263,11 @@ impl VecEnv {
         )
         .map_err(py_err)?;
         let threads = match threads {
-            Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
+            Some(t) if t == 0 || t > MAX_THREADS => {
+                return Err(PyValueError::new_err(format!(
+                    "threads must lie in 1..={MAX_THREADS}, not {t}"
+                )))
+            }
             Some(t) => t,
             None => std::thread::available_parallelism().map_or(1, |t| t.get()),
         };

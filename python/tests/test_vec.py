@@ -106,6 +106,12 @@ def test_bad_settings_and_misuse():
         glider.VecEnv(2, beta=-0.1)
     with pytest.raises(ValueError, match="num_envs"):
         glider.VecEnv(0)
+    with pytest.raises(ValueError, match="1 to"):
+        glider.VecEnv(10**9)
+    with pytest.raises(ValueError, match="threads"):
+        glider.VecEnv(2, threads=0)
+    with pytest.raises(ValueError, match="threads"):
+        glider.VecEnv(2, threads=10**6)
     with pytest.raises(ValueError, match="autoreset_mode"):
         glider.VecEnv(2, autoreset_mode="never")
     with pytest.raises(RuntimeError, match="reset"):
