@@ -19,7 +19,7 @@ and the two must agree exactly.
 
 What it reaches (measured on the project's 2-core VM while two other
 developers' builds shared it; default settings, seed 0, the energy task):
-after 40 generations (200 s, STEPS environment steps) the
+after 40 generations (3.6 million environment steps, 211 s) the
 exported policy glides from the origin to x_T = 102.2 with T = 147.8 and
 E = 8.9 (the paper's energy-optimal Racer: x_T = 100, E = 4.3, perched at
 45 degrees); it does not perch (theta_T = 271 degrees): the perching angle is
