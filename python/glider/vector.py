@@ -91,7 +91,9 @@ class VecEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None):
         """Restarts every environment; ``seed`` reseeds environment i with
-        ``seed + i`` (or ``seed[i]`` for a list: then each one alone)."""
+        ``seed + i``. ``options={"start": ...}``: ``"train"``, ``"origin"``,
+        one state (x, y, θ, u, v, w) for all, or an ``(n, 6)`` array of
+        states, one per environment (auto-resets use the default start)."""
         start = None
         if options is not None:
             unknown = set(options) - {"start"}

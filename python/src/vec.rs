@@ -305,7 +305,9 @@ impl VecEnv {
     }
 
     /// Restarts every environment (environment i reseeded with `seed + i`
-    /// if `seed` is given) at `start`; returns the observations `(n, 7)`.
+    /// if `seed` is given) at `start` (one start for all, or an `(n, 6)`
+    /// array of states, one per environment); returns the observations
+    /// `(n, 7)`.
     #[pyo3(signature = (seed=None, start=None))]
     fn reset<'py>(
         &mut self,
@@ -313,15 +315,43 @@ impl VecEnv {
         seed: Option<u64>,
         start: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let start = parse_start(start, self.settings.default_start)?;
+        let n = self.slots.len();
+        // One start for all, or one state per environment (an (n, 6) array).
+        let starts: Vec<Start> = match start.and_then(|o| o.extract::<Vec<Vec<f64>>>().ok()) {
+            Some(rows) => {
+                if rows.len() != n {
+                    return Err(PyValueError::new_err(format!(
+                        "per-environment starts must have shape ({n}, 6), got {} rows",
+                        rows.len()
+                    )));
+                }
+                rows.iter()
+                    .enumerate()
+                    .map(|(i, r)| {
+                        <[f64; 6]>::try_from(r.as_slice())
+                            .map(Start::State)
+                            .map_err(|_| {
+                                PyValueError::new_err(format!(
+                                    "start {i}: a start state has six numbers (x, y, theta, u, v, w), got {}",
+                                    r.len()
+                                ))
+                            })
+                    })
+                    .collect::<PyResult<_>>()?
+            }
+            None => vec![parse_start(start, self.settings.default_start)?; n],
+        };
         // All or nothing: reset copies, then commit.
         let mut slots = self.slots.clone();
-        let mut obs = Vec::with_capacity(slots.len() * N_FEATURES);
-        for (i, s) in slots.iter_mut().enumerate() {
+        let mut obs = Vec::with_capacity(n * N_FEATURES);
+        for (i, (s, st)) in slots.iter_mut().zip(&starts).enumerate() {
             if let Some(seed) = seed {
                 s.seed(seed.wrapping_add(i as u64));
             }
-            obs.extend_from_slice(&s.reset(&self.settings, start).map_err(py_err)?);
+            let o = s
+                .reset(&self.settings, *st)
+                .map_err(|e| PyValueError::new_err(format!("environment {i}: {e}")))?;
+            obs.extend_from_slice(&o);
         }
         self.slots = slots;
         self.pending.iter_mut().for_each(|p| *p = false);

@@ -79,6 +79,24 @@ def test_reset_options_and_torques():
     assert s[0, 2] == -s[1, 2] and s[0, 2] > 0
 
 
+def test_per_environment_start_states():
+    starts = np.array([[0, 0, 0, 0, 0, 0], [5, 1, 0.3, 0.1, 0, 0], [-3, 2, -1, 0, 0.05, 0.01]], dtype=np.float64)
+    vec = glider.VecEnv(3)
+    obs, _ = vec.reset(seed=0, options={"start": starts})
+    assert np.array_equal(vec.states, starts)
+    env = glider.PerchEnv()
+    for i in range(3):
+        assert np.array_equal(obs[i], env.reset(options={"start": starts[i]})[0])
+    with pytest.raises(ValueError, match="shape \\(3, 6\\)"):
+        vec.reset(options={"start": starts[:2]})
+    with pytest.raises(ValueError, match="start 1: .*six numbers"):
+        vec.reset(options={"start": [[0] * 6, [0] * 5, [0] * 6]})
+    with pytest.raises(ValueError, match="environment 2: .*below the ground"):
+        vec.reset(options={"start": [[0] * 6, [0] * 6, [0, -90, 0, 0, 0, 0]]})
+    # A refused reset changes nothing.
+    assert np.array_equal(vec.states, starts)
+
+
 @pytest.mark.parametrize("bad", [np.zeros(3), np.zeros((2, 2)), np.zeros((1, 2)), 0.0])
 def test_wrong_shape_action_arrays_raise(bad):
     vec = glider.VecEnv(2)
