@@ -188,3 +188,20 @@ def test_model_randomisation_is_seeded_and_changes_the_body():
     assert a["T"] != nominal["T"]
     # σ = 0 is the nominal body, bit for bit.
     assert flight(glider.PerchEnv(randomize_model=0.0), 1) == nominal
+
+
+def test_extreme_finite_input_never_panics():
+    env = glider.PerchEnv()
+    env.reset(seed=0)
+    for a in (1e30, -1e30, 1e-300, -0.0, 3.4e38, 1e308):
+        _, r, term, trunc, _ = env.step([a])
+        assert np.isfinite(r)
+        if term or trunc:
+            env.reset()
+    # A start that overflows in the first substep ends as non_finite (a
+    # truncation), with reward 0, and the env says so instead of crashing.
+    env.reset(options={"start": [0, 0, 0, 1e200, 1e200, 1e200]})
+    _, r, term, trunc, info = env.step([0.0])
+    assert trunc and not term and info["outcome"] == "non_finite" and r == 0.0
+    with pytest.raises(RuntimeError):
+        env.step([0.0])

@@ -193,3 +193,27 @@ def test_controller_refusals_raise_value_error():
         p.torque([0, 0, 0])
     with pytest.raises(ValueError, match="shape"):
         p.act_batch(np.zeros((2, 6), np.float32))
+
+
+def test_damaged_files_never_panic():
+    # Random byte flips, truncations and garbage: a ValueError or a valid
+    # policy, never a Rust panic (pyo3's PanicException is no ValueError).
+    good = TIME_POLICY.read_bytes()
+    rng = np.random.default_rng(1)
+    for i in range(300):
+        data = bytearray(good)
+        kind = i % 3
+        if kind == 0:
+            for _ in range(rng.integers(1, 4)):
+                data[rng.integers(0, len(data))] = rng.integers(0, 256)
+        elif kind == 1:
+            data = data[: rng.integers(0, len(data))]
+        else:
+            data = bytearray(rng.integers(0, 256, rng.integers(0, 300), dtype=np.uint8).tobytes())
+            data[:4] = b"GLPF"
+        try:
+            p = glider.Policy.from_bytes(bytes(data))
+        except ValueError:
+            continue
+        # Accepted (e.g. a flip in the name that keeps the CRC? not likely): usable.
+        p.act(np.zeros(7, np.float32))
