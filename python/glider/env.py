@@ -45,6 +45,8 @@ class PerchEnv(gym.Env):
       distribution (x0 ~ U(−10, 10), θ0 ~ U(−π, π), u, v ~ U(−0.1, 0.1)), or
       ``options={"start": "origin"}`` (at rest at the origin, the paper's
       evaluation), or ``options={"start": (x, y, θ, u, v, w)}``;
+    * ``dt``: the control interval (0.5, the paper's; a policy file records
+      the Δt it was trained with, ``Policy.metadata["dt"]``);
     * ``randomize_model=σ``: each episode's closure Ψ = {A, B, μ, ν, C_T, C_R}
       is scaled by log-normal factors (mean 1, std σ), the bodies of
       ``glider train --randomize-model σ --seed SEED`` episode by episode.
@@ -64,6 +66,7 @@ class PerchEnv(gym.Env):
         randomize_model: float = 0.0,
         t_max: float | None = None,
         start: Any = "train",
+        dt: float = 0.5,
         render_mode: str | None = None,
     ):
         if render_mode is not None:
@@ -71,7 +74,7 @@ class PerchEnv(gym.Env):
         if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         self._core = _glider.Env(
-            objective, float(beta), float(rho), int(substeps), float(randomize_model), t_max, start
+            objective, float(beta), float(rho), int(substeps), float(randomize_model), t_max, start, dt=float(dt)
         )
         self.objective = objective
         self.beta = float(beta)

@@ -51,6 +51,7 @@ class VecEnv(VectorEnv):
         seed: int | None = None,
         threads: int | None = None,
         autoreset_mode: str | AutoresetMode = "next_step",
+        dt: float = 0.5,
         render_mode: str | None = None,
     ):
         if render_mode is not None:
@@ -74,6 +75,7 @@ class VecEnv(VectorEnv):
             0 if seed is None else int(seed),
             threads,
             autoreset_mode,
+            dt=float(dt),
         )
         self.num_envs = int(num_envs)
         self.render_mode = None

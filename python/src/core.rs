@@ -21,7 +21,7 @@ use trainer::algos::racer;
 /// Rust error's).
 #[derive(Debug, Clone, PartialEq)]
 pub enum CoreError {
-    /// A task or body setting (objective, β, ρ*, substeps, σ, t_max).
+    /// A task or body setting (objective, β, ρ*, substeps, Δt, σ, t_max).
     Setting(String),
     /// A start state glider-core refuses, or a malformed start option.
     Start(String),
@@ -84,12 +84,14 @@ impl Settings {
     /// Checks and builds the settings.
     ///
     /// # Errors
-    /// [`CoreError::Setting`] for an invalid β, ρ*, substeps, σ or t_max.
+    /// [`CoreError::Setting`] for an invalid β, ρ*, substeps, Δt, σ or t_max.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         objective: &str,
         beta: f64,
         rho: f64,
         substeps: u32,
+        dt: f64,
         randomize_model: f64,
         t_max: Option<f64>,
         default_start: Start,
@@ -98,6 +100,7 @@ impl Settings {
         let nominal =
             Params::<f64>::new(beta, rho).map_err(|e| CoreError::Setting(e.to_string()))?;
         let mut task = TaskConfig::<f64>::new(objective).with_substeps(substeps);
+        task.dt = dt;
         task.validate()
             .map_err(|e| CoreError::Setting(e.to_string()))?;
         if let Some(t) = t_max {
@@ -132,7 +135,7 @@ impl Settings {
         })
     }
 
-    /// The task flown (paper values unless t_max or substeps were set).
+    /// The task flown (paper values unless t_max, Δt or substeps were set).
     pub fn task(&self) -> &TaskConfig<f64> {
         &self.task
     }

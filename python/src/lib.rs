@@ -87,7 +87,7 @@ fn py_step<'py>(py: Python<'py>, s: StepOut) -> PyStep<'py> {
 /// One glider environment (the core of `glider.PerchEnv`).
 ///
 /// `Env(objective="time", beta=0.1, rho=200.0, substeps=100,
-/// randomize_model=0.0, t_max=None, start="train", seed=0)`.
+/// randomize_model=0.0, t_max=None, start="train", seed=0, dt=0.5)`.
 #[pyclass(module = "glider._glider")]
 pub struct Env {
     settings: Settings,
@@ -97,7 +97,7 @@ pub struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (objective="time", beta=0.1, rho=200.0, substeps=100, randomize_model=0.0, t_max=None, start=None, seed=0))]
+    #[pyo3(signature = (objective="time", beta=0.1, rho=200.0, substeps=100, randomize_model=0.0, t_max=None, start=None, seed=0, dt=0.5))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         objective: &str,
@@ -108,6 +108,7 @@ impl Env {
         t_max: Option<f64>,
         start: Option<&Bound<'_, PyAny>>,
         seed: u64,
+        dt: f64,
     ) -> PyResult<Self> {
         let start = parse_start(start, Start::Train)?;
         let settings = Settings::new(
@@ -115,6 +116,7 @@ impl Env {
             beta,
             rho,
             substeps,
+            dt,
             randomize_model,
             t_max,
             start,

@@ -66,7 +66,7 @@ type PyVecStep<'py> = (
 ///
 /// `VecEnv(n, objective="time", beta=0.1, rho=200.0, substeps=100,
 /// randomize_model=0.0, t_max=None, start="train", seed=0, threads=None,
-/// autoreset_mode="next_step")`. Environment i is seeded with
+/// autoreset_mode="next_step", dt=0.5)`. Environment i is seeded with
 /// `seed + i`: it is `Env(seed=seed + i)`.
 #[pyclass(module = "glider._glider")]
 pub struct VecEnv {
@@ -222,7 +222,7 @@ impl VecEnv {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (n, objective="time", beta=0.1, rho=200.0, substeps=100, randomize_model=0.0, t_max=None, start=None, seed=0, threads=None, autoreset_mode="next_step"))]
+    #[pyo3(signature = (n, objective="time", beta=0.1, rho=200.0, substeps=100, randomize_model=0.0, t_max=None, start=None, seed=0, threads=None, autoreset_mode="next_step", dt=0.5))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         n: usize,
@@ -236,6 +236,7 @@ impl VecEnv {
         seed: u64,
         threads: Option<usize>,
         autoreset_mode: &str,
+        dt: f64,
     ) -> PyResult<Self> {
         if n == 0 || n > MAX_ENVS {
             return Err(PyValueError::new_err(format!(
@@ -257,6 +258,7 @@ impl VecEnv {
             beta,
             rho,
             substeps,
+            dt,
             randomize_model,
             t_max,
             start,

@@ -51,7 +51,9 @@ def test_policy_flight_matches_glider_eval_csv(glider_bin, tmp_path, policy):
     cli = read_csv(out)
     p = glider.Policy.load(policy)
     md = p.metadata
-    env = glider.PerchEnv(objective=md["objective"], beta=md["beta"], rho=md["rho"], substeps=md["substeps"])
+    env = glider.PerchEnv(
+        objective=md["objective"], beta=md["beta"], rho=md["rho"], substeps=md["substeps"], dt=md["dt"]
+    )
     obs, _ = env.reset(options={"start": "origin"})
     rows = []
     while True:

@@ -138,6 +138,8 @@ def test_energy_objective_rewards_the_torque():
         ({"substeps": 0}, "substeps"),
         ({"randomize_model": -0.1}, "randomize_model"),
         ({"t_max": -1.0}, "t_max"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": float("inf")}, "dt"),
     ],
 )
 def test_bad_settings_raise_value_error(kwargs, message):

@@ -88,6 +88,21 @@ def test_write_load_and_glider_eval_flies_it(glider_bin, tmp_path, activation):
     assert (info["x_T"], info["theta_T"], info["T"], info["E"]) == (ev["x_T"], ev["theta_T"], ev["T"], ev["E"])
 
 
+def test_a_policy_at_another_dt_and_substeps_flies_the_same_in_env_and_cli(glider_bin, tmp_path):
+    ws, bs, mean, scale = small_mlp(6)
+    md = {"dt": 0.25, "substeps": 40, "beta": 0.2, "rho": 100.0}
+    p = glider.write_policy(tmp_path / "dt.policy", ws, bs, mean, scale, "softsign", md)
+    got = json.loads(run(glider_bin, "eval", "--policy", tmp_path / "dt.policy", "--json"))
+    env = glider.PerchEnv(beta=0.2, rho=100.0, dt=0.25, substeps=40)
+    obs, _ = env.reset(options={"start": "origin"})
+    while True:
+        obs, _, term, trunc, info = env.step([p.act(obs)])
+        if term or trunc:
+            break
+    assert (info["x_T"], info["T"], info["E"]) == (got["x_t"], got["t"], got["e"])
+    assert env.dt == 0.25
+
+
 def test_refuses_to_overwrite_unless_asked(tmp_path):
     ws, bs, mean, scale = small_mlp(2)
     path = tmp_path / "p.policy"
