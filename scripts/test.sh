@@ -15,9 +15,10 @@
 #     tests when no extra arguments are given: a virtual environment in
 #     target/pyenv (python3 -m venv; needs python3 >= 3.9 with venv, and PyPI
 #     for maturin, numpy, gymnasium, pytest), the wheel built from ./python
-#     into it, then `pytest python/tests` (measured on the 2-core VM: 20 s with
-#     the extension built, about 1 min after a change to its Rust code,
-#     a first build about 3 min more).
+#     into it, then `pytest python/tests` (measured on the shared 2-core VM:
+#     20–40 s with the extension built, about 1 min after a change to its
+#     Rust code; in a fresh clone about 5 min: the venv, the extension's
+#     first build, 82 tests in 7 s).
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
