@@ -26,9 +26,16 @@ import os
 import platform
 import time
 
+import sys
+
 import numpy as np
 
-import glider
+# `python python/bench.py` puts python/ first on sys.path: the package's
+# sources there lack the built extension, so import the installed package.
+_HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path = [p for p in sys.path if os.path.abspath(p or ".") != _HERE]
+
+import glider  # noqa: E402
 
 BETA, RHO, SUBSTEPS, DT = 0.1, 200.0, 100, 0.5
 A, B, MU, NU, CT, CR = 1.4, 1.0, 0.2, 0.2, 1.2, np.pi
