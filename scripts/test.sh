@@ -18,7 +18,7 @@
 #     into it, then `pytest python/tests` (measured on the shared 2-core VM:
 #     20–40 s with the extension built, about 1 min after a change to its
 #     Rust code; in a fresh clone about 5 min: the venv, the extension's
-#     first build, 82 tests in 7 s).
+#     first build, then the tests themselves in under 10 s).
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p glider-core`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
