@@ -10,10 +10,10 @@ cd "$(dirname "$0")/.."
 G=$1 RUN=$2 NAME=$3 SEED=$4
 cp "$RUN/episodes.csv" "policies/$NAME.csv"
 cp "$RUN/evals.csv" "policies/$NAME-evals.csv"
-"$G" eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
+"$G" --force eval --policy "policies/$NAME.policy" --out "policies/$NAME-flight.csv"
 for EXT in ${FORMATS:-svg}; do
-    "$G" plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.$EXT" \
+    "$G" --force plot --training "policies/$NAME.csv" --out "policies/$NAME-learning.$EXT" \
         --title "$NAME: stochastic training landings (seed $SEED)"
-    "$G" plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.$EXT" \
+    "$G" --force plot --trajectory "policies/$NAME-flight.csv" --out "policies/$NAME-flight.$EXT" \
         --title "$NAME: deterministic flight from the origin"
 done

@@ -14,7 +14,9 @@
 #   e.g. scripts/train-policies.sh --steps 1500000   (bit-reproducible)
 #        scripts/train-policies.sh --minutes 30      (stops on the clock)
 # A killed run continues with: scripts/train-policies.sh (same options): an
-# existing run directory is resumed from its last checkpoint.
+# existing run directory is resumed from its last checkpoint. The committed
+# policies exist, so replacing them needs glider's --force:
+#   scripts/train-policies.sh --force --steps 1500000
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SEED=${SEED:-1}

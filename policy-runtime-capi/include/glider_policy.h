@@ -560,11 +560,12 @@ GliderStatus glider_sim_init(struct GliderSim *sim, const struct GliderPolicy *p
 
 /**
  * Where the flight stands: outcome, steps, time, energy, state.
+ * It only reads the simulator (`const GliderSim *`).
  *
  * # Safety
  * `sim` is NULL or points to a `GliderSim`; `out` is NULL or writable.
  */
-GliderStatus glider_sim_status(struct GliderSim *sim, struct GliderSimStatus *out);
+GliderStatus glider_sim_status(const struct GliderSim *sim, struct GliderSimStatus *out);
 
 /**
  * Holds `torque` for one control interval (`Episode::step_torque`).

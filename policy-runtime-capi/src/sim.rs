@@ -125,17 +125,36 @@ unsafe fn sim_mut<'a>(sim: *mut GliderSim) -> Result<&'a mut Episode<f32>, Glide
     Ok(unsafe { &mut (*inner).episode })
 }
 
+/// [`sim_mut`] for reading only.
+///
+/// # Safety
+/// As [`sim_mut`].
+unsafe fn sim_ref<'a>(sim: *const GliderSim) -> Result<&'a Episode<f32>, GliderStatus> {
+    if sim.is_null() {
+        return Err(GliderStatus::NullPointer);
+    }
+    let inner = sim.cast::<Inner>();
+    // SAFETY: non-NULL and points to a GliderSim (caller); the first field
+    // is a u32 whatever the storage holds.
+    if unsafe { core::ptr::addr_of!((*inner).live).read() } != LIVE {
+        return Err(GliderStatus::NotInitialised);
+    }
+    // SAFETY: LIVE only after `glider_sim_init` wrote a whole `Inner`.
+    Ok(unsafe { &(*inner).episode })
+}
+
 /// Where the flight stands: outcome, steps, time, energy, state.
+/// It only reads the simulator (`const GliderSim *`).
 ///
 /// # Safety
 /// `sim` is NULL or points to a `GliderSim`; `out` is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn glider_sim_status(
-    sim: *mut GliderSim,
+    sim: *const GliderSim,
     out: *mut GliderSimStatus,
 ) -> GliderStatus {
     // SAFETY: forwarded caller contract.
-    let ep = match unsafe { sim_mut(sim) } {
+    let ep = match unsafe { sim_ref(sim) } {
         Ok(e) => e,
         Err(s) => return s,
     };

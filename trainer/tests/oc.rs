@@ -315,8 +315,13 @@ fn bad_input_gives_one_error_line_and_exit_2() {
     refused(&["--beta", "0"], "beta");
     refused(&["--beta", "-0.1"], "beta");
     refused(&["--turns", "many"], "--turns");
-    refused(&["--t-max", "0.4"], "no feasible number of intervals");
-    refused(&["--starts", "0"], "--starts");
+    refused(
+        &["--t-max", "0.4", "--guess", "constant"],
+        "no feasible number of intervals",
+    );
+    // No guess: refused at once, naming the flags to pass.
+    refused(&[], "--compare POLICY");
+    refused(&["--starts", "0", "--guess", "constant"], "--starts");
     // The target is out of reach in 30 time units: IPOPT proves the
     // scaled-grid problem infeasible (about 250 iterations, seconds).
     let policy = concat!(

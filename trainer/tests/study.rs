@@ -301,7 +301,11 @@ fn study_cli_errors() {
 #[test]
 fn landings_heat_map_is_drawn_and_refused_without_landings() {
     let runs = time_runs("landings");
-    let svg = runs[0].parent().unwrap().join("landings.svg");
+    let svg = runs[0]
+        .parent()
+        .unwrap()
+        .join(format!("landings-{}.svg", std::process::id()));
+    let _ = std::fs::remove_file(&svg);
     let o = glider(&[
         "study",
         "--run",

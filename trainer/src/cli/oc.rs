@@ -30,9 +30,10 @@ pub struct OcArgs {
     /// Starts per N (the guess, then the guess with torques perturbed by U(−0.3, 0.3)).
     #[arg(long, default_value_t = 1)]
     pub starts: usize,
-    /// Initial guess: the flight of this policy file, or an earlier solution's
-    /// trajectory.csv (default: the --compare policy, else the constant torque
-    /// that lands nearest to x = 100).
+    /// Initial guess: the flight of this policy file, an earlier solution's
+    /// trajectory.csv, or `constant` (the constant torque that lands nearest
+    /// to x = 100; it converges for few bodies) [default: the --compare
+    /// policy; without either, the command refuses at once].
     #[arg(long)]
     pub guess: Option<PathBuf>,
     /// Draw the OC flight next to this policy's (DIR/compare.svg) and print both T and E.
@@ -197,6 +198,9 @@ mod with_ipopt {
         let params = Params::new(a.beta, a.rho)?;
         let compare = a.compare.as_deref().map(policy_flight).transpose()?;
         let guess = match (&a.guess, &compare) {
+            (Some(p), _) if p.as_os_str() == "constant" => {
+                best_constant_torque(&params, 100.0, a.interval.max(1e-3), a.substeps, 1000.0)
+            }
             (Some(p), _) if p.extension().is_some_and(|e| e == "csv") => {
                 let text = std::fs::read_to_string(p)
                     .with_context(|| format!("reading {}", p.display()))?;
@@ -206,9 +210,12 @@ mod with_ipopt {
             }
             (Some(p), _) => Reference::from_rows(&policy_flight(p)?.rows),
             (None, Some(f)) => Reference::from_rows(&f.rows),
-            (None, None) => {
-                best_constant_torque(&params, 100.0, a.interval.max(1e-3), a.substeps, 1000.0)
-            }
+            (None, None) => anyhow::bail!(
+                "glider oc needs an initial guess that lands near x = 100: pass --compare POLICY \
+                 (its flight is the guess, e.g. --compare policies/time-b0.1-r200.policy) or \
+                 --guess POLICY|trajectory.csv (--guess constant tries the constant torque that \
+                 lands nearest to x = 100, which converges for few bodies)"
+            ),
         }
         .context("no usable initial guess (the guess flight does not land)")?;
         if guess
@@ -317,6 +324,9 @@ mod with_ipopt {
             &a.out.join("summary.json"),
             (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
         )?;
+        for name in ["torques.txt", "trajectory.csv", "summary.json"] {
+            trainer::fsio::wrote(&a.out.join(name));
+        }
         let mut out = std::io::stdout();
         for l in &summary.solves {
             writeln!(out, "{l}")?;
@@ -359,6 +369,7 @@ mod with_ipopt {
                     a.rho
                 ),
             )?;
+            trainer::fsio::wrote(&fig);
             writeln!(
                 out,
                 "RL {}: T = {:.4}, E = {:.4} ({}, x_T = {:.3}, theta_T = {:.2} deg); RL above OC: T {:+.2}%, E {:+.2}%",
@@ -436,6 +447,7 @@ mod with_ipopt {
             "sigma,policy,draw,x_t,theta_t_deg,T,E,landed",
             &rows,
         )?;
+        trainer::fsio::wrote(&a.out.join("robustness.csv"));
         let mut out = std::io::stdout();
         for l in &report {
             writeln!(out, "{l}")?;
