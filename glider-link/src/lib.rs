@@ -585,6 +585,23 @@ pub enum SeqError {
     OutOfOrder(u16),
 }
 
+impl SeqError {
+    /// The wire error code.
+    pub fn code(self) -> ErrorCode {
+        match self {
+            SeqError::Repeated(_) => ErrorCode::Repeated,
+            SeqError::OutOfOrder(_) => ErrorCode::OutOfOrder,
+        }
+    }
+
+    /// The sequence number the controller expected.
+    pub fn expected(self) -> u16 {
+        match self {
+            SeqError::Repeated(s) | SeqError::OutOfOrder(s) => s,
+        }
+    }
+}
+
 /// The controller's sequence rule: after a `RESET` with number `s` (or
 /// any first request) the next request must carry `s + 1` (wrapping); the
 /// last number again is a repeat, anything else is out of order. A refused
@@ -627,6 +644,64 @@ impl Sequencer {
             Some(l) if seq == l => Err(SeqError::Repeated(l.wrapping_add(1))),
             Some(l) => Err(SeqError::OutOfOrder(l.wrapping_add(1))),
         }
+    }
+}
+
+/// The CRC that names a policy file (in `STATUS`, `UPLOAD_COMMIT` and
+/// `ACCEPTED`): CRC-32 of all its bytes but the last four, which for a
+/// valid file is the checksum the file stores. (The CRC-32 of a whole
+/// valid file is the same for every file, the CRC residue 0x2144DF1C.)
+pub fn policy_crc(bytes: &[u8]) -> u32 {
+    crc32(&bytes[..bytes.len().saturating_sub(4)])
+}
+
+/// The `detail` of a [`ErrorCode::PolicyRejected`] error: which check of
+/// the policy decoder failed (see [`policy_rejection`] for the text).
+pub fn policy_rejection_detail(e: &policy_runtime::DecodeError) -> u32 {
+    use policy_runtime::DecodeError as D;
+    match e {
+        D::Truncated => 1,
+        D::BadMagic => 2,
+        D::UnsupportedVersion { .. } => 3,
+        D::Malformed => 4,
+        D::TrailingBytes { .. } => 5,
+        D::BadChecksum { .. } => 6,
+        D::NameTooLong => 7,
+        D::InvalidArchitecture(_) => 8,
+        D::WrongParamCount { .. } => 9,
+        D::ArchitectureMismatch => 10,
+        D::Misaligned => 11,
+        D::NonFinite { .. }
+        | D::InvalidScale { .. }
+        | D::SubnormalParam { .. }
+        | D::ParamTooLarge { .. }
+        | D::MayOverflow { .. } => 12,
+        D::InvalidBeta
+        | D::InvalidRho
+        | D::InvalidDt
+        | D::InvalidSubsteps
+        | D::InvalidEvaluation => 13,
+        _ => 0,
+    }
+}
+
+/// The text for a [`policy_rejection_detail`].
+pub fn policy_rejection(detail: u32) -> &'static str {
+    match detail {
+        1 => "policy file is truncated",
+        2 => "not a policy file (bad magic)",
+        3 => "unsupported policy format version",
+        4 => "malformed policy file",
+        5 => "trailing bytes after the policy",
+        6 => "policy file checksum mismatch",
+        7 => "policy name too long",
+        8 => "invalid architecture",
+        9 => "wrong parameter count",
+        10 => "architecture differs from the firmware's compiled sizes",
+        11 => "policy parameters misaligned",
+        12 => "a parameter value check failed",
+        13 => "a metadata value check failed",
+        _ => "policy rejected",
     }
 }
 
