@@ -31,6 +31,8 @@ enum Command {
     Export(cli::export::ExportArgs),
     /// The (rho*, beta) study (paper Fig. 3): plan, run locally or as a Slurm job array, collect.
     Sweep(cli::sweep::SweepArgs),
+    /// The flight controller in the loop over a serial link: fly, upload a policy, status.
+    Hil(cli::hil::HilArgs),
 }
 
 fn main() {
@@ -45,6 +47,7 @@ fn main() {
         Command::Oc(a) => cli::oc::run(a),
         Command::Export(a) => cli::export::run(a),
         Command::Sweep(a) => cli::sweep::run_cli(a),
+        Command::Hil(a) => cli::hil::run(a),
     };
     if let Err(e) = result {
         // A reader that closed the pipe (`glider study … | head`) has what

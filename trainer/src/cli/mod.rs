@@ -1,6 +1,7 @@
 //! Subcommands of the `glider` binary, one module each.
 pub mod eval;
 pub mod export;
+pub mod hil;
 pub mod oc;
 pub mod plot;
 pub mod robustness;
