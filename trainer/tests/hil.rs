@@ -1,0 +1,477 @@
+//! `glider hil` against the STM32F405 firmware (`firmware/stm32f405`) on
+//! QEMU's netduinoplus2, USART1 on a TCP socket: the flight across the link
+//! equals `glider eval --precision f32` bit for bit for both committed
+//! policies; uploads (valid, corrupt, truncated); the controller's answers
+//! to corrupt, truncated, repeated and out-of-order frames and to refused
+//! states; a silent link times out.
+//!
+//! The QEMU tests are skipped, with the reason printed, where
+//! qemu-system-arm is missing (CI installs it, scripts/test.sh).
+
+use glider_link::{
+    cobs, decode, mode, Deframer, ErrorCode, Frame, Message, MAX_FRAME, MAX_PAYLOAD,
+};
+use std::io::{Read, Write};
+use std::net::{TcpListener, TcpStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("trainer lies in the workspace")
+        .to_path_buf()
+}
+
+fn policy(name: &str) -> PathBuf {
+    root().join("policies").join(name)
+}
+
+const TIME: &str = "time-b0.1-r200.policy";
+const ENERGY: &str = "energy-b0.1-r200.policy";
+
+fn qemu_present(test: &str) -> bool {
+    let ok = Command::new("qemu-system-arm")
+        .arg("--version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!("SKIPPED {test}: qemu-system-arm not found (apt-get install -y qemu-system-arm)");
+    }
+    ok
+}
+
+/// Builds the firmware once (release, the committed time policy embedded).
+fn firmware() -> &'static Path {
+    static ELF: OnceLock<PathBuf> = OnceLock::new();
+    ELF.get_or_init(|| {
+        let target = root().join("target").join("firmware-stm32f405");
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.current_dir(root().join("firmware").join("stm32f405"))
+            .args(["build", "--release", "--quiet", "--target-dir"])
+            .arg(&target);
+        for var in [
+            "RUSTFLAGS",
+            "CARGO_ENCODED_RUSTFLAGS",
+            "CARGO_BUILD_RUSTFLAGS",
+            "CARGO_BUILD_TARGET",
+            "CARGO_TARGET_DIR",
+            "GLIDER_POLICY",
+        ] {
+            cmd.env_remove(var);
+        }
+        let out = cmd.output().expect("run cargo for the firmware");
+        assert!(
+            out.status.success(),
+            "firmware build failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        target
+            .join("thumbv7em-none-eabihf")
+            .join("release")
+            .join("glider-firmware-stm32f405")
+    })
+}
+
+/// QEMU running the firmware, killed on drop.
+struct Qemu {
+    child: Child,
+    port: u16,
+}
+
+impl Qemu {
+    fn start() -> Self {
+        let elf = firmware();
+        let port = TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("a free port")
+            .port();
+        let child = Command::new("qemu-system-arm")
+            .args([
+                "-machine",
+                "netduinoplus2",
+                "-nographic",
+                "-monitor",
+                "none",
+            ])
+            .arg("-serial")
+            .arg(format!(
+                "tcp:127.0.0.1:{port},server=on,wait=off,nodelay=on"
+            ))
+            .arg("-kernel")
+            .arg(elf)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start qemu-system-arm");
+        Self { child, port }
+    }
+
+    fn addr(&self) -> String {
+        format!("tcp:127.0.0.1:{}", self.port)
+    }
+}
+
+impl Drop for Qemu {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn glider(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_glider"))
+        .args(args)
+        .output()
+        .expect("run glider")
+}
+
+fn ok(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = root()
+        .join("target")
+        .join("hil-tests")
+        .join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create the test directory");
+    d
+}
+
+/// Flies `name` across the link and checks the CSV against `glider eval
+/// --precision f32`'s, byte for byte.
+fn fly_equals_eval(q: &Qemu, dir: &Path, name: &str, tag: &str) {
+    let p = policy(name);
+    let p = p.to_str().unwrap();
+    let hil = dir.join(format!("hil-{name}-{tag}.csv"));
+    let eval = dir.join(format!("eval-{name}-{tag}.csv"));
+    let out = ok(&glider(&[
+        "hil",
+        "fly",
+        "--port",
+        &q.addr(),
+        "--policy",
+        p,
+        "--timeout-ms",
+        "10000",
+        "--out",
+        hil.to_str().unwrap(),
+    ]));
+    ok(&glider(&[
+        "eval",
+        "--policy",
+        p,
+        "--precision",
+        "f32",
+        "--out",
+        eval.to_str().unwrap(),
+    ]));
+    let (a, b) = (std::fs::read(&hil).unwrap(), std::fs::read(&eval).unwrap());
+    assert!(a.len() > 1000);
+    assert!(
+        a == b,
+        "{name}: the flight across the link differs from glider eval"
+    );
+    assert!(out.contains("round trip per control step"), "{out}");
+    eprintln!("{name} ({tag}): {}", out.trim());
+}
+
+fn upload(q: &Qemu, path: &Path) -> Output {
+    glider(&[
+        "hil",
+        "upload",
+        "--port",
+        &q.addr(),
+        "--policy",
+        path.to_str().unwrap(),
+        "--timeout-ms",
+        "10000",
+    ])
+}
+
+#[test]
+fn both_committed_policies_fly_across_the_link_bit_for_bit() {
+    if !qemu_present("both_committed_policies_fly_across_the_link_bit_for_bit") {
+        return;
+    }
+    let q = Qemu::start();
+    let dir = tmp("fly");
+    // The embedded policy, then the other one uploaded.
+    fly_equals_eval(&q, &dir, TIME, "embedded");
+    let out = ok(&upload(&q, &policy(ENERGY)));
+    assert!(out.starts_with("accepted:"), "{out}");
+    let status = ok(&glider(&["hil", "status", "--port", &q.addr()]));
+    assert!(status.contains("(uploaded)"), "{status}");
+    fly_equals_eval(&q, &dir, ENERGY, "uploaded");
+    // And back: the spare buffer is reused.
+    ok(&upload(&q, &policy(TIME)));
+    fly_equals_eval(&q, &dir, TIME, "uploaded");
+}
+
+#[test]
+fn a_corrupt_or_truncated_upload_is_refused_and_the_old_policy_flies_on() {
+    if !qemu_present("a_corrupt_or_truncated_upload_is_refused_and_the_old_policy_flies_on") {
+        return;
+    }
+    let q = Qemu::start();
+    let dir = tmp("corrupt");
+    let good = std::fs::read(policy(ENERGY)).unwrap();
+    let mut flipped = good.clone();
+    flipped[good.len() / 2] ^= 0x10;
+    let bad = dir.join("flipped.policy");
+    std::fs::write(&bad, &flipped).unwrap();
+    let short = dir.join("short.policy");
+    std::fs::write(&short, &good[..good.len() - 1000]).unwrap();
+    for (path, why) in [
+        (&bad, "policy file checksum mismatch"),
+        (&short, "policy file is truncated"),
+    ] {
+        let o = upload(&q, path);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.starts_with("error:") && err.contains(why), "{err}");
+        assert!(o.stdout.is_empty());
+    }
+    let status = ok(&glider(&["hil", "status", "--port", &q.addr()]));
+    assert!(status.contains("(embedded)"), "{status}");
+    fly_equals_eval(&q, &dir, TIME, "after-refusals");
+}
+
+/// A raw connection to the controller.
+struct Raw {
+    s: TcpStream,
+    d: Deframer<MAX_FRAME>,
+}
+
+impl Raw {
+    fn connect(q: &Qemu) -> Self {
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let s = loop {
+            match TcpStream::connect(("127.0.0.1", q.port)) {
+                Ok(s) => break s,
+                Err(e) if Instant::now() < deadline => {
+                    let _ = e;
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                Err(e) => panic!("connect: {e}"),
+            }
+        };
+        s.set_read_timeout(Some(Duration::from_millis(300)))
+            .unwrap();
+        s.set_nodelay(true).unwrap();
+        Self {
+            s,
+            d: Deframer::new(),
+        }
+    }
+
+    fn send_raw(&mut self, bytes: &[u8]) {
+        self.s.write_all(bytes).unwrap();
+    }
+
+    fn send(&mut self, seq: u16, msg: Message<'_>) {
+        let mut out = [0u8; MAX_FRAME];
+        let n = Frame { seq, msg }.encode(&mut out).unwrap();
+        self.send_raw(&out[..n]);
+    }
+
+    /// The next reply (seq, kind, body as a Message), `None` on timeout.
+    fn recv(&mut self) -> Option<(u16, Message<'static>)> {
+        let mut b = [0u8; 1];
+        loop {
+            match self.s.read(&mut b) {
+                Ok(1) => {}
+                _ => return None,
+            }
+            if let Some(r) = self.d.push(b[0]) {
+                let mut scratch = [0u8; MAX_PAYLOAD];
+                let f = decode(r.unwrap(), &mut scratch).unwrap();
+                let m = match f.msg {
+                    Message::Torque { tau, mode, cycles } => Message::Torque { tau, mode, cycles },
+                    Message::Status(s) => Message::Status(s),
+                    Message::Error { code, detail } => Message::Error { code, detail },
+                    m => panic!("unexpected {m:?}"),
+                };
+                return Some((f.seq, m));
+            }
+        }
+    }
+
+    /// Sends `RESET` until the controller answers (it may still be booting).
+    fn reset(&mut self) {
+        for _ in 0..40 {
+            self.send_raw(&[0]);
+            self.send(0, Message::Reset);
+            if let Some((0, Message::Status(_))) = self.recv() {
+                return;
+            }
+        }
+        panic!("no answer to RESET");
+    }
+
+    fn expect_error(&mut self, code: ErrorCode) -> u32 {
+        match self.recv() {
+            Some((_, Message::Error { code: c, detail })) if c == code as u8 => detail,
+            r => panic!("expected {code:?}, got {r:?}"),
+        }
+    }
+
+    fn expect_torque(&mut self, seq: u16) -> (f32, u8) {
+        match self.recv() {
+            Some((s, Message::Torque { tau, mode, .. })) if s == seq => (tau, mode),
+            r => panic!("expected a torque for {seq}, got {r:?}"),
+        }
+    }
+}
+
+/// The wire bytes of a `STATE` frame whose payload byte `flip` has a bit
+/// flipped after the CRC was computed.
+fn corrupted_state(seq: u16, state: [f32; 6], flip: usize) -> Vec<u8> {
+    let mut p = vec![1u8, glider_link::kind::STATE];
+    p.extend_from_slice(&seq.to_le_bytes());
+    for v in state {
+        p.extend_from_slice(&v.to_le_bytes());
+    }
+    let crc = policy_runtime::crc32(&p);
+    p.extend_from_slice(&crc.to_le_bytes());
+    p[flip] ^= 0x04;
+    let mut out = vec![0u8; MAX_FRAME];
+    let n = cobs::encode(&p, &mut out).unwrap();
+    out.truncate(n);
+    out.push(0);
+    out
+}
+
+#[test]
+fn bad_frames_get_error_frames_and_refused_states_hold_then_fail_safe() {
+    if !qemu_present("bad_frames_get_error_frames_and_refused_states_hold_then_fail_safe") {
+        return;
+    }
+    let q = Qemu::start();
+    let mut r = Raw::connect(&q);
+    r.reset();
+    let s = [10.0, -3.0, 0.3, 1.2, -0.4, 0.05];
+    // A corrupted state frame: an error, never a torque.
+    r.send_raw(&corrupted_state(1, s, 10));
+    r.expect_error(ErrorCode::Crc);
+    // A truncated one (its tail lost before the next delimiter).
+    let mut out = [0u8; MAX_FRAME];
+    let n = Frame {
+        seq: 1,
+        msg: Message::State(s),
+    }
+    .encode(&mut out)
+    .unwrap();
+    r.send_raw(&out[..n / 2]);
+    r.send_raw(&[0]);
+    match r.recv() {
+        Some((_, Message::Error { code, .. })) => assert!(
+            [ErrorCode::Crc, ErrorCode::Framing, ErrorCode::Short]
+                .iter()
+                .any(|&c| c as u8 == code),
+            "code {code}"
+        ),
+        x => panic!("expected an error for a truncated frame, got {x:?}"),
+    }
+    // The intact frame, with the same number: refusals did not advance it.
+    r.send(1, Message::State(s));
+    let (tau1, m) = r.expect_torque(1);
+    assert_eq!(m, mode::COMPUTED);
+    assert!(tau1.is_finite() && tau1.abs() <= 1.0);
+    // Repeated and out of order: errors naming the expected number.
+    r.send(1, Message::State(s));
+    assert_eq!(r.expect_error(ErrorCode::Repeated), 2);
+    r.send(5, Message::State(s));
+    assert_eq!(r.expect_error(ErrorCode::OutOfOrder), 2);
+    // A controller → host type sent to the controller.
+    r.send(2, Message::UploadAck { next: 0 });
+    r.expect_error(ErrorCode::UnknownType);
+    // Refused states: the last torque held three times, the fourth latches
+    // the fail-safe (torque 0), which stays until RESET.
+    let nan = [10.0, -3.0, 0.3, f32::NAN, -0.4, 0.05];
+    for seq in 2..=4 {
+        r.send(seq, Message::State(nan));
+        let (tau, m) = r.expect_torque(seq);
+        assert_eq!((tau.to_bits(), m), (tau1.to_bits(), mode::HELD));
+    }
+    r.send(5, Message::State([1e7, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    assert_eq!(r.expect_torque(5), (0.0, mode::FAIL_SAFE));
+    r.send(6, Message::State(s));
+    assert_eq!(r.expect_torque(6), (0.0, mode::FAIL_SAFE));
+    r.reset();
+    r.send(1, Message::State(s));
+    let (tau, m) = r.expect_torque(1);
+    assert_eq!((tau.to_bits(), m), (tau1.to_bits(), mode::COMPUTED));
+    // An upload chunk out of place is refused; the policy is unchanged.
+    r.send(
+        2,
+        Message::UploadChunk {
+            offset: 0,
+            data: &[1, 2, 3],
+        },
+    );
+    r.expect_error(ErrorCode::UploadNotStarted);
+    r.send(3, Message::UploadBegin { len: 1 << 20 });
+    r.expect_error(ErrorCode::UploadTooLarge);
+}
+
+#[test]
+fn a_silent_link_times_out_with_exit_2_and_no_output() {
+    // A listener that accepts and never answers.
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = l.local_addr().unwrap().port();
+    let hold = std::thread::spawn(move || {
+        let (mut s, _) = l.accept().unwrap();
+        let mut sink = [0u8; 256];
+        // Swallow what arrives until the client goes away.
+        while matches!(s.read(&mut sink), Ok(n) if n > 0) {}
+    });
+    let dir = tmp("timeout");
+    let csv = dir.join("flight.csv");
+    let t0 = Instant::now();
+    let o = glider(&[
+        "hil",
+        "fly",
+        "--port",
+        &format!("tcp:127.0.0.1:{port}"),
+        "--policy",
+        policy(TIME).to_str().unwrap(),
+        "--timeout-ms",
+        "400",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error:") && err.contains("timed out"),
+        "{err}"
+    );
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "no output file"
+    );
+    assert!(t0.elapsed() < Duration::from_secs(10));
+    hold.join().unwrap();
+}
