@@ -235,6 +235,11 @@ impl Client {
                 let frame = frame.map_err(|e| anyhow!("corrupt reply from the controller: {e}"))?;
                 let reply = owned(frame.msg)
                     .ok_or_else(|| anyhow!("the controller sent a request frame"))?;
+                if frame.seq == 0 && seq != 0 && matches!(reply, Message::Status(_)) {
+                    // The answer to a RESET resent while the controller
+                    // was booting ([`Client::reset`]): stale, skipped.
+                    continue;
+                }
                 if let Message::Error { code, detail } = reply {
                     bail!(
                         "the controller refused the request: {}",
