@@ -5,11 +5,12 @@
 //! If the PLL does not lock within a bounded wait (QEMU does not model
 //! the RCC: its registers read 0) the chip stays on the HSI at 16 MHz.
 //!
-//! USART1: PA9 TX, PA10 RX (alternate function 7), 115200 baud, 8N1,
+//! USART1: PA9 TX, PA10 RX (alternate function 7), or with the feature
+//! `pyboard` PB6 TX, PB7 RX (AF7; the pyboard's X9/X10); 115200 baud, 8N1,
 //! polled (no interrupts, no DMA). QEMU's netduinoplus2 connects its first
 //! `-serial` to USART1.
 
-use stm32f4::stm32f405::{FLASH, GPIOA, RCC, USART1};
+use stm32f4::stm32f405::{FLASH, GPIOA, GPIOB, RCC, USART1};
 
 /// Baud rate of the link.
 pub const BAUD: u32 = 115_200;
@@ -95,16 +96,25 @@ pub struct Serial {
 }
 
 impl Serial {
-    /// Enables the clocks of GPIOA and USART1, routes PA9/PA10 to the
-    /// USART and sets 115200 8N1.
-    pub fn usart1(usart: USART1, rcc: &RCC, gpioa: &GPIOA, clocks: Clocks) -> Self {
-        rcc.ahb1enr.modify(|_, w| w.gpioaen().enabled());
+    /// Enables the clocks of the GPIO port and USART1, routes PA9/PA10
+    /// (feature `pyboard`: PB6/PB7) to the USART and sets 115200 8N1.
+    pub fn usart1(usart: USART1, rcc: &RCC, gpioa: &GPIOA, gpiob: &GPIOB, clocks: Clocks) -> Self {
         rcc.apb2enr.modify(|_, w| w.usart1en().enabled());
-        gpioa.afrh.modify(|_, w| w.afrh9().af7().afrh10().af7());
-        gpioa.pupdr.modify(|_, w| w.pupdr10().pull_up());
-        gpioa
-            .moder
-            .modify(|_, w| w.moder9().alternate().moder10().alternate());
+        if cfg!(feature = "pyboard") {
+            rcc.ahb1enr.modify(|_, w| w.gpioben().enabled());
+            gpiob.afrl.modify(|_, w| w.afrl6().af7().afrl7().af7());
+            gpiob.pupdr.modify(|_, w| w.pupdr7().pull_up());
+            gpiob
+                .moder
+                .modify(|_, w| w.moder6().alternate().moder7().alternate());
+        } else {
+            rcc.ahb1enr.modify(|_, w| w.gpioaen().enabled());
+            gpioa.afrh.modify(|_, w| w.afrh9().af7().afrh10().af7());
+            gpioa.pupdr.modify(|_, w| w.pupdr10().pull_up());
+            gpioa
+                .moder
+                .modify(|_, w| w.moder9().alternate().moder10().alternate());
+        }
         // Oversampling by 16: BRR = f_pclk / baud (mantissa · 16 + fraction).
         let brr = (clocks.pclk2 + BAUD / 2) / BAUD;
         // SAFETY: any 16-bit value is a valid BRR.

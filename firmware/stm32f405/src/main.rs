@@ -292,7 +292,7 @@ fn main() -> ! {
     cp.DCB.enable_trace();
     cp.DWT.enable_cycle_counter();
     let clocks = board::init_clocks(&dp.RCC, &dp.FLASH);
-    let serial = board::Serial::usart1(dp.USART1, &dp.RCC, &dp.GPIOA, clocks);
+    let serial = board::Serial::usart1(dp.USART1, &dp.RCC, &dp.GPIOA, &dp.GPIOB, clocks);
     let mut link = Link {
         serial,
         deframer: Deframer::new(),
