@@ -475,3 +475,61 @@ fn a_silent_link_times_out_with_exit_2_and_no_output() {
     assert!(t0.elapsed() < Duration::from_secs(10));
     hold.join().unwrap();
 }
+
+#[test]
+fn several_starts_with_model_noise_fly_as_the_host_flies_them() {
+    if !qemu_present("several_starts_with_model_noise_fly_as_the_host_flies_them") {
+        return;
+    }
+    let q = Qemu::start();
+    let dir = tmp("starts");
+    let rows = dir.join("flights.csv");
+    let out = ok(&glider(&[
+        "hil",
+        "fly",
+        "--port",
+        &q.addr(),
+        "--policy",
+        policy(TIME).to_str().unwrap(),
+        "--timeout-ms",
+        "10000",
+        "--starts",
+        "paper",
+        "--flights",
+        "2",
+        "--sigma",
+        "0.2",
+        "--flights-out",
+        rows.to_str().unwrap(),
+    ]));
+    assert!(out.starts_with("2 flights across the link"), "{out}");
+    let bytes = trainer::eval::read_policy(&policy(TIME)).unwrap();
+    let mut r = csv::Reader::from_path(&rows).unwrap();
+    let head = r.headers().unwrap().clone();
+    let col = |rec: &csv::StringRecord, name: &str| -> f64 {
+        let i = head.iter().position(|h| h == name).unwrap();
+        rec[i].parse().unwrap()
+    };
+    let mut n = 0;
+    for rec in r.records() {
+        let rec = rec.unwrap();
+        let xi = ["xi_a", "xi_b", "xi_mu", "xi_nu", "xi_ct", "xi_cr"].map(|c| col(&rec, c));
+        assert!(xi.iter().any(|&x| x != 1.0), "σ = 0.2 draws ξ ≠ 1");
+        let start = glider_core::State {
+            x: col(&rec, "x0"),
+            y: col(&rec, "y0"),
+            theta: col(&rec, "theta0"),
+            u: col(&rec, "u0"),
+            v: col(&rec, "v0"),
+            w: col(&rec, "w0"),
+        };
+        let host =
+            trainer::eval::fly_from(bytes.as_bytes(), &start, xi, trainer::eval::Precision::F32)
+                .unwrap();
+        for (name, v) in [("x_t", host.x_t), ("t", host.t), ("e", host.e)] {
+            assert_eq!(col(&rec, name).to_bits(), v.to_bits(), "flight {n}: {name}");
+        }
+        n += 1;
+    }
+    assert_eq!(n, 2);
+}

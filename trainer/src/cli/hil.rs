@@ -81,6 +81,26 @@ pub struct FlyArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Fly from several starts instead of --x0/--theta0: `origin`,
+    /// `paper` (rest at x0 = −40 … 40 in steps of 5), `train` (the
+    /// training start distribution, drawn with --seed), or a CSV file with
+    /// columns x,y,theta,u,v,w (as `glider robustness --starts`).
+    #[arg(long, conflicts_with_all = ["x0", "theta0"])]
+    pub starts: Option<String>,
+    /// σ of the proportional log-normal noise on Ψ = {A, B, μ, ν, C_T,
+    /// C_R} (mean 1), drawn per flight with --seed; 0: the nominal model.
+    #[arg(long, default_value_t = 0.0)]
+    pub sigma: f64,
+    /// Flights (default: one per start; flight i starts at start i mod n).
+    #[arg(long)]
+    pub flights: Option<u64>,
+    /// Seed of the random draws (ξ, `train` starts).
+    #[arg(long, default_value_t = 1_000_003)]
+    pub seed: u64,
+    /// Write one row per flight (robustness's flights.csv columns, plus the
+    /// round trip) to this CSV. `--out` holds flight 0's trajectory.
+    #[arg(long)]
+    pub flights_out: Option<PathBuf>,
 }
 
 /// `glider hil upload`.
@@ -324,27 +344,43 @@ struct RoundTrip {
     fail_safe: usize,
 }
 
-fn fly(a: FlyArgs) -> Result<()> {
-    if let Some(out) = &a.out {
-        if out.exists() && !a.force {
-            bail!("{} exists; pass --force to replace it", out.display());
-        }
-        trainer::fsio::check_writable(out)?;
+/// The starts of `--starts` (`None`: rest at (x0, 0) with θ0).
+fn start_states(a: &FlyArgs) -> Result<Option<Vec<glider_core::State<f64>>>> {
+    use trainer::robustness::{paper_starts, train_starts, StartSet};
+    let Some(spec) = &a.starts else {
+        return Ok(None);
+    };
+    let n = a.flights.unwrap_or(1);
+    let set = match spec.as_str() {
+        "origin" => StartSet::Fixed(vec![glider_core::origin_start()]),
+        "paper" => StartSet::Fixed(paper_starts()),
+        "train" => StartSet::Fixed(train_starts(a.seed, n)),
+        file => StartSet::from_csv(std::path::Path::new(file))?,
+    };
+    set.check()?;
+    match set {
+        StartSet::Fixed(v) => Ok(Some(v)),
+        StartSet::Train => unreachable!("train starts are drawn above"),
     }
-    let bytes = read_policy(&a.policy)?;
-    let view = PolicyView::from_bytes(bytes.as_bytes()).map_err(EvalError::Decode)?;
-    let md = *view.metadata();
-    let want = policy_crc(bytes.as_bytes());
-    let mut c = Client::open(&a.link)?;
-    let status = c.reset()?;
-    if status.policy_crc != want {
-        bail!(
-            "the controller flies the policy with CRC {:#010x}, not {} ({want:#010x}); \
-             send it with `glider hil upload`",
-            status.policy_crc,
-            a.policy.display()
-        );
+}
+
+fn check_output(path: &std::path::Path, force: bool) -> Result<()> {
+    if path.exists() && !force {
+        bail!("{} exists; pass --force to replace it", path.display());
     }
+    trainer::fsio::check_writable(path)?;
+    Ok(())
+}
+
+/// One flight across the link: the flight, its round trips, held and
+/// fail-safe counts.
+fn fly_once(
+    c: &mut Client,
+    md: &policy_runtime::Metadata,
+    start: Option<&glider_core::State<f64>>,
+    xi: [f64; 6],
+    a: &FlyArgs,
+) -> Result<(trainer::eval::Flight, RoundTrip)> {
     let mut times = Vec::new();
     let (mut held, mut fail_safe) = (0, 0);
     let mut link_error = None;
@@ -371,7 +407,10 @@ fn fly(a: FlyArgs) -> Result<()> {
             }
         }
     };
-    let flight = fly_with(&mut pilot, &md, a.x0, a.theta0, a.precision);
+    let flight = match start {
+        None => fly_with(&mut pilot, md, a.x0, a.theta0, a.precision),
+        Some(st) => trainer::eval::fly_with_from(&mut pilot, md, st, xi, a.precision),
+    };
     if let Some(e) = link_error {
         return Err(e);
     }
@@ -385,6 +424,147 @@ fn fly(a: FlyArgs) -> Result<()> {
         held,
         fail_safe,
     };
+    Ok((f, rt))
+}
+
+/// A row of `--flights-out`.
+#[derive(serde::Serialize)]
+struct FlightRow {
+    flight: u64,
+    xi_a: f64,
+    xi_b: f64,
+    xi_mu: f64,
+    xi_nu: f64,
+    xi_ct: f64,
+    xi_cr: f64,
+    x0: f64,
+    y0: f64,
+    theta0: f64,
+    u0: f64,
+    v0: f64,
+    w0: f64,
+    x_t: f64,
+    theta_t_deg: f64,
+    t: f64,
+    e: f64,
+    outcome: String,
+    steps: u32,
+    round_trip_mean_us: f64,
+    round_trip_max_us: f64,
+}
+
+fn fly(a: FlyArgs) -> Result<()> {
+    if let Some(out) = &a.out {
+        check_output(out, a.force)?;
+    }
+    if let Some(out) = &a.flights_out {
+        check_output(out, a.force)?;
+    }
+    if !(a.sigma.is_finite() && (0.0..=10.0).contains(&a.sigma)) {
+        bail!("--sigma must be in [0, 10], got {}", a.sigma);
+    }
+    if a.flights == Some(0) {
+        bail!("--flights must be at least 1");
+    }
+    let starts = start_states(&a)?;
+    if starts.is_none() && (a.flights.is_some_and(|n| n > 1) || a.sigma != 0.0) {
+        bail!("--flights and --sigma need --starts");
+    }
+    let bytes = read_policy(&a.policy)?;
+    let view = PolicyView::from_bytes(bytes.as_bytes()).map_err(EvalError::Decode)?;
+    let md = *view.metadata();
+    let want = policy_crc(bytes.as_bytes());
+    let mut c = Client::open(&a.link)?;
+    let status = c.reset()?;
+    if status.policy_crc != want {
+        bail!(
+            "the controller flies the policy with CRC {:#010x}, not {} ({want:#010x}); \
+             send it with `glider hil upload`",
+            status.policy_crc,
+            a.policy.display()
+        );
+    }
+    let n = match &starts {
+        None => 1,
+        Some(v) => a.flights.unwrap_or(v.len() as u64),
+    };
+    let mut rows = Vec::new();
+    let mut first = None;
+    let mut all_us = Vec::new();
+    for i in 0..n {
+        let start = starts.as_ref().map(|v| v[(i % v.len() as u64) as usize]);
+        let xi: [f64; 6] = {
+            use rand::SeedableRng;
+            // Flight i's own stream.
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
+            rng.set_stream(i);
+            std::array::from_fn(|_| trainer::robustness::lognormal_factor(&mut rng, a.sigma))
+        };
+        if i > 0 {
+            c.reset()?;
+        }
+        let (f, rt) = fly_once(&mut c, &md, start.as_ref(), xi, &a)?;
+        all_us.push((
+            rt.mean_us * rt.steps as f64,
+            rt.steps,
+            rt.max_us,
+            rt.min_us,
+            rt.held,
+            rt.fail_safe,
+        ));
+        let s0 = start.unwrap_or(glider_core::State {
+            x: a.x0,
+            theta: trainer::eval::reduce_theta0(a.theta0),
+            ..glider_core::State::default()
+        });
+        rows.push(FlightRow {
+            flight: i,
+            xi_a: xi[0],
+            xi_b: xi[1],
+            xi_mu: xi[2],
+            xi_nu: xi[3],
+            xi_ct: xi[4],
+            xi_cr: xi[5],
+            x0: s0.x,
+            y0: s0.y,
+            theta0: s0.theta,
+            u0: s0.u,
+            v0: s0.v,
+            w0: s0.w,
+            x_t: f.x_t,
+            theta_t_deg: f.theta_t_deg,
+            t: f.t,
+            e: f.e,
+            outcome: f.outcome.clone(),
+            steps: f.steps,
+            round_trip_mean_us: rt.mean_us,
+            round_trip_max_us: rt.max_us,
+        });
+        if first.is_none() {
+            first = Some((f, rt));
+        }
+    }
+    let (f, mut rt) = first.ok_or_else(|| anyhow!("no flight"))?;
+    if n > 1 {
+        let steps: usize = all_us.iter().map(|x| x.1).sum();
+        rt = RoundTrip {
+            steps,
+            mean_us: all_us.iter().map(|x| x.0).sum::<f64>() / steps.max(1) as f64,
+            max_us: all_us.iter().map(|x| x.2).fold(0.0, f64::max),
+            min_us: all_us.iter().map(|x| x.3).fold(f64::INFINITY, f64::min),
+            held: all_us.iter().map(|x| x.4).sum(),
+            fail_safe: all_us.iter().map(|x| x.5).sum(),
+        };
+    }
+    if let Some(out) = &a.flights_out {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &rows {
+            w.serialize(r)?;
+        }
+        let bytes = w.into_inner().map_err(|e| anyhow!("flights CSV: {e}"))?;
+        trainer::fsio::write_atomic(out, &bytes)
+            .with_context(|| format!("cannot write {}", out.display()))?;
+    }
     if let Some(out) = &a.out {
         let meta = FlightMeta {
             columns: COLUMNS.into(),
@@ -399,8 +579,15 @@ fn fly(a: FlyArgs) -> Result<()> {
         write_trajectory(out, &f.rows, &meta)?;
     }
     let mut stdout = std::io::stdout();
+    if n > 1 && !a.json {
+        let landed = rows.iter().filter(|r| r.outcome == "landed").count();
+        writeln!(
+            stdout,
+            "{n} flights across the link: {landed} landed; flight 0 below"
+        )?;
+    }
     if a.json {
-        let v = serde_json::json!({ "flight": f, "round_trip": rt });
+        let v = serde_json::json!({ "flight": f, "round_trip": rt, "flights": n });
         writeln!(stdout, "{}", serde_json::to_string_pretty(&v)?)?;
     } else {
         writeln!(
