@@ -305,6 +305,7 @@ impl Raw {
                     Message::Torque { tau, mode, cycles } => Message::Torque { tau, mode, cycles },
                     Message::Status(s) => Message::Status(s),
                     Message::Error { code, detail } => Message::Error { code, detail },
+                    Message::UploadAck { next } => Message::UploadAck { next },
                     m => panic!("unexpected {m:?}"),
                 };
                 return Some((f.seq, m));
@@ -355,6 +356,91 @@ fn corrupted_state(seq: u16, state: [f32; 6], flip: usize) -> Vec<u8> {
     out.truncate(n);
     out.push(0);
     out
+}
+
+/// The serial-port path of `glider hil` (the `serialport` crate): QEMU's
+/// USART1 on a pseudo-terminal.
+#[test]
+fn the_flight_over_a_serial_port_equals_eval() {
+    if !qemu_present("the_flight_over_a_serial_port_equals_eval") {
+        return;
+    }
+    use std::io::BufRead;
+    let mut child = Command::new("qemu-system-arm")
+        .args([
+            "-machine",
+            "netduinoplus2",
+            "-nographic",
+            "-monitor",
+            "none",
+        ])
+        .args(["-serial", "pty", "-kernel"])
+        .arg(firmware())
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start qemu-system-arm");
+    // "char device redirected to /dev/pts/N (label serial0)", on stdout or
+    // stderr depending on the version.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let out = child.stdout.take().unwrap();
+    let err = child.stderr.take().unwrap();
+    for stream in [
+        Box::new(out) as Box<dyn Read + Send>,
+        Box::new(err) as Box<dyn Read + Send>,
+    ] {
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stream)
+                .lines()
+                .map_while(Result::ok)
+            {
+                if let Some(i) = line.find("/dev/pts/") {
+                    let pty: String = line[i..]
+                        .chars()
+                        .take_while(|c| !c.is_whitespace())
+                        .collect();
+                    let _ = tx.send(pty);
+                }
+            }
+        });
+    }
+    let pty = rx.recv_timeout(Duration::from_secs(20));
+    let r = std::panic::catch_unwind(|| {
+        let pty = pty.expect("QEMU names its pty");
+        let dir = tmp("pty");
+        let hil = dir.join("hil.csv");
+        let eval = dir.join("eval.csv");
+        let p = policy(TIME);
+        ok(&glider(&[
+            "hil",
+            "fly",
+            "--port",
+            &pty,
+            "--policy",
+            p.to_str().unwrap(),
+            "--timeout-ms",
+            "10000",
+            "--out",
+            hil.to_str().unwrap(),
+        ]));
+        ok(&glider(&[
+            "eval",
+            "--policy",
+            p.to_str().unwrap(),
+            "--precision",
+            "f32",
+            "--out",
+            eval.to_str().unwrap(),
+        ]));
+        assert!(std::fs::read(&hil).unwrap() == std::fs::read(&eval).unwrap());
+    });
+    let _ = child.kill();
+    let _ = child.wait();
+    if let Err(e) = r {
+        std::panic::resume_unwind(e);
+    }
 }
 
 #[test]
@@ -428,6 +514,32 @@ fn bad_frames_get_error_frames_and_refused_states_hold_then_fail_safe() {
     r.expect_error(ErrorCode::UploadNotStarted);
     r.send(3, Message::UploadBegin { len: 1 << 20 });
     r.expect_error(ErrorCode::UploadTooLarge);
+    // An upload cut short, a chunk out of place, a commit before the end:
+    // refused, and the embedded policy still flies (same torque).
+    r.send(4, Message::UploadBegin { len: 1000 });
+    assert_eq!(r.recv(), Some((4, Message::UploadAck { next: 0 })));
+    let chunk = [7u8; 100];
+    r.send(
+        5,
+        Message::UploadChunk {
+            offset: 0,
+            data: &chunk,
+        },
+    );
+    assert_eq!(r.recv(), Some((5, Message::UploadAck { next: 100 })));
+    r.send(
+        6,
+        Message::UploadChunk {
+            offset: 300,
+            data: &chunk,
+        },
+    );
+    assert_eq!(r.expect_error(ErrorCode::UploadOffset), 100);
+    r.send(7, Message::UploadCommit { crc: 0 });
+    assert_eq!(r.expect_error(ErrorCode::UploadIncomplete), 100);
+    r.send(8, Message::State(s));
+    let (tau, m) = r.expect_torque(8);
+    assert_eq!((tau.to_bits(), m), (tau1.to_bits(), mode::COMPUTED));
 }
 
 #[test]
