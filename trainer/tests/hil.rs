@@ -645,3 +645,28 @@ fn several_starts_with_model_noise_fly_as_the_host_flies_them() {
     }
     assert_eq!(n, 2);
 }
+
+#[test]
+fn an_existing_output_is_refused_before_the_link_is_opened() {
+    let dir = tmp("exists");
+    let csv = dir.join("flight.csv");
+    std::fs::write(&csv, b"keep me").unwrap();
+    // Port 1 on the loopback: nothing listens; the refusal comes first.
+    let o = glider(&[
+        "hil",
+        "fly",
+        "--port",
+        "tcp:127.0.0.1:1",
+        "--policy",
+        policy(TIME).to_str().unwrap(),
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.starts_with("error:") && err.contains("--force"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read(&csv).unwrap(), b"keep me");
+}

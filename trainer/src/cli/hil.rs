@@ -75,9 +75,6 @@ pub struct FlyArgs {
     /// sidecar `.meta.json`, as `glider eval --out` does.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Replace an existing `--out` file.
-    #[arg(long)]
-    pub force: bool,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -364,14 +361,6 @@ fn start_states(a: &FlyArgs) -> Result<Option<Vec<glider_core::State<f64>>>> {
     }
 }
 
-fn check_output(path: &std::path::Path, force: bool) -> Result<()> {
-    if path.exists() && !force {
-        bail!("{} exists; pass --force to replace it", path.display());
-    }
-    trainer::fsio::check_writable(path)?;
-    Ok(())
-}
-
 /// One flight across the link: the flight, its round trips, held and
 /// fail-safe counts.
 fn fly_once(
@@ -454,11 +443,14 @@ struct FlightRow {
 }
 
 fn fly(a: FlyArgs) -> Result<()> {
+    // The one rule of every command (`--force`, trainer::fsio), checked
+    // before the link is opened.
     if let Some(out) = &a.out {
-        check_output(out, a.force)?;
+        trainer::fsio::check_output(out)?;
+        trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(out))?;
     }
     if let Some(out) = &a.flights_out {
-        check_output(out, a.force)?;
+        trainer::fsio::check_output(out)?;
     }
     if !(a.sigma.is_finite() && (0.0..=10.0).contains(&a.sigma)) {
         bail!("--sigma must be in [0, 10], got {}", a.sigma);
@@ -562,8 +554,8 @@ fn fly(a: FlyArgs) -> Result<()> {
             w.serialize(r)?;
         }
         let bytes = w.into_inner().map_err(|e| anyhow!("flights CSV: {e}"))?;
-        trainer::fsio::write_atomic(out, &bytes)
-            .with_context(|| format!("cannot write {}", out.display()))?;
+        trainer::fsio::write_output(out, &bytes)?;
+        trainer::fsio::wrote(out);
     }
     if let Some(out) = &a.out {
         let meta = FlightMeta {
@@ -577,6 +569,8 @@ fn fly(a: FlyArgs) -> Result<()> {
             policy: Some(a.policy.display().to_string()),
         };
         write_trajectory(out, &f.rows, &meta)?;
+        trainer::fsio::wrote(out);
+        trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));
     }
     let mut stdout = std::io::stdout();
     if n > 1 && !a.json {
