@@ -248,12 +248,38 @@ const CASES: &[(&str, &[&str])] = &[
         &["study", "--json", "existing.txt", "dir"],
     ),
     // outputs whose parent is a file
-    ("simulate parent is a file", &["simulate", "--out", "existing.txt/x.csv"]),
-    ("eval parent is a file", &["eval", "--policy", "good.policy", "--out", "existing.txt/x.csv"]),
-    ("export parent is a file", &["export", "--policy", "good.policy", "--format", "c", "--out", "existing.txt/p.h"]),
+    (
+        "simulate parent is a file",
+        &["simulate", "--out", "existing.txt/x.csv"],
+    ),
+    (
+        "eval parent is a file",
+        &[
+            "eval",
+            "--policy",
+            "good.policy",
+            "--out",
+            "existing.txt/x.csv",
+        ],
+    ),
+    (
+        "export parent is a file",
+        &[
+            "export",
+            "--policy",
+            "good.policy",
+            "--format",
+            "c",
+            "--out",
+            "existing.txt/p.h",
+        ],
+    ),
     // sweep and oc
     ("sweep run missing dir", &["sweep", "run", "--dir", "nope"]),
-    ("sweep collect on a file", &["sweep", "collect", "--dir", "existing.txt"]),
+    (
+        "sweep collect on a file",
+        &["sweep", "collect", "--dir", "existing.txt"],
+    ),
     ("oc without a guess", &["oc", "--out", "o"]),
     ("oc negative beta", &["oc", "--beta", "-0.1", "--out", "o"]),
     // the parser itself
