@@ -35,7 +35,7 @@
 #![no_main]
 
 mod out;
-mod stack;
+use glider_firmware_support::stack;
 
 use cortex_m_rt::{entry, exception, ExceptionFrame};
 

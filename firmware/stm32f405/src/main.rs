@@ -20,7 +20,7 @@
 #![no_main]
 
 mod board;
-mod stack;
+use glider_firmware_support::stack;
 
 use core::ptr::addr_of_mut;
 use cortex_m::peripheral::{DWT, SCB};
