@@ -23,15 +23,8 @@
 //! ```
 //!
 //! ## Cost
-//! `cargo bench -p glider-core --bench interval` on the project's 2-core
-//! x86_64 build machine (one run, noisy machine):
-//!
-//! | what | f32 | f64 |
-//! |---|---|---|
-//! | one control interval Δt = 0.5, 100 RK4 substeps | 18.8 µs | 20.9 µs |
-//! | whole passive flight from θ0 = 0.1 (121 intervals, T = 60.15) | 2.41 ms | 2.63 ms |
-//!
-//! About 47 ns per right-hand-side evaluation, most of it in libm's sin/cos.
+//! The cost of a control interval and of a whole flight is measured in
+//! `docs/embedded.md` ("The model's cost").
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

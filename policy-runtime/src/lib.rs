@@ -84,42 +84,10 @@
 //! (a compile error elsewhere); the buffer must be 4-byte aligned, else
 //! [`DecodeError::Misaligned`].
 //!
-//! ## Cost on a Cortex-M4F
-//! Measured with `size-probe/measure.sh`: minimal `#![no_main]`
-//! `thumbv7em-none-eabihf` images (release, `opt-level = 3`, LTO, one
-//! codegen unit, `panic = "abort"`, rustc 1.95) that embed a 7→64→64→1
-//! softsign policy with [`include_policy!`], validate it, and fly it;
-//! `arm-none-eabi-size` of each, minus a baseline image that does the same
-//! volatile I/O without a policy:
-//!
-//! | image | flash | static RAM |
-//! |---|---|---|
-//! | validate only ([`Policy::from_bytes`]) | 27,424 B = 19,076 B policy file + 8,348 B decoder, CRC and value checks (the value checks, f64 metadata comparisons included: +3,368 B) | 0 |
-//! | + [`Policy::forward`] on raw inputs | 32,038 B (+4,614 B: the layer kernel for the four activations, `tanhf`) | 0 |
-//! | + [`Controller::torque`] (state range check, features, output `tanhf`) | 43,970 B (+11,932 B: `libm` `sinf`/`cosf` with their argument reduction and soft-float `f64` helpers, which glider-core's features pull in) | 0 |
-//!
-//! The policy file (4,751 f32 = 19,004 B of parameters plus 72 B of
-//! header, padding and CRC) stays in flash and is read in place: no RAM for
-//! weights. RAM is the stack only: by the frames in the disassembly, about
-//! 0.9 KB at the deepest point of the forward pass (the caller's frame
-//! holding the decoded handle, plus the 4·(7 + 64 + 64 + 1) = 544 B of
-//! activation buffers, plus the layer kernel's 112 B), up to 1.5 KB when
-//! `sinf`/`cosf` take their large-argument path. The handle itself
-//! ([`Policy`]: slices into the file, the hidden activation, the metadata)
-//! is about 150 B wherever the caller keeps it.
-//!
-//! ## Host timings
-//! `cargo bench -p policy-runtime --bench forward`, one forward pass
-//! (softsign), on this project's shared 2-core development VM (x86-64,
-//! noisy; one run, the plain one-row loop of the first version measured in
-//! the same session in brackets): 7→64→64→1 ≈ 1.10 µs (5.66 µs),
-//! 7→128→128→1 ≈ 3.94 µs (29.0 µs), 7→128→128→128→1 ≈ 7.40 µs (55.1 µs),
-//! ≈ 6.9 µs through [`forward_dyn`]. The kernel runs eight output neurons
-//! side by side, eight independent add chains, while each neuron keeps the
-//! fixed summation order. On hard-float ARM an inline-assembly inner loop
-//! (`vldmia` + chained `vmla.f32`, four rows at a time) executes 1.74
-//! instructions per multiply-accumulate on a Cortex-M4F for 7→128³→1, 2.03
-//! for the committed 7→64³→1 policies (`firmware/qemu-cortex-m4/FIGURES.md`).
+//! ## Cost
+//! Flash, RAM and time of validation, the forward pass and the controller,
+//! on a Cortex-M4F and on the host, are measured in `docs/embedded.md`
+//! ("The runtime's cost").
 #![no_std]
 #![warn(missing_docs)]
 #![deny(unsafe_op_in_unsafe_fn)]
