@@ -293,3 +293,57 @@ fn one_training_owns_a_run_directory_and_sigint_checkpoints() {
     assert_eq!(after, episodes);
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_huge_or_padded_checkpoint_is_refused_from_its_header() {
+    use trainer::algos::racer::Racer;
+    use trainer::common::Algorithm;
+    let d = tmp("ckpt-header");
+    tiny_run(&d, "D", "7");
+    let good = std::fs::read(d.join("D/checkpoint.bin")).unwrap();
+    // An 8 GiB file (sparse) with a valid header: refused by the header's
+    // body length before the body is read, in well under a second.
+    let huge = d.join("huge.bin");
+    std::fs::write(&huge, &good[..trainer::common::checkpoint::HEADER_LEN]).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&huge)
+        .unwrap()
+        .set_len(8 << 30)
+        .unwrap();
+    let t = Instant::now();
+    let e = Racer::load(&huge).unwrap_err().to_string();
+    assert!(e.contains("truncated or appended"), "{e}");
+    assert!(
+        t.elapsed() < Duration::from_secs(5),
+        "read the body: {:?}",
+        t.elapsed()
+    );
+    // The padding of the algorithm's name (byte 21 for `racer`) is checked.
+    let mut padded = good.clone();
+    padded[21] = b'x';
+    let p = d.join("padded.bin");
+    std::fs::write(&p, &padded).unwrap();
+    let e = Racer::load(&p).unwrap_err().to_string();
+    assert!(e.contains("padding"), "{e}");
+    // And every header byte is under the CRC: the run id's first byte.
+    let mut id = good.clone();
+    id[22] ^= 1;
+    std::fs::write(&p, &id).unwrap();
+    let e = Racer::load(&p).unwrap_err().to_string();
+    assert!(e.contains("CRC-32 mismatch"), "{e}");
+    assert!(Racer::load(&d.join("D/checkpoint.bin")).is_ok());
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_memory_larger_than_2_pow_24_is_refused() {
+    let d = tmp("memory");
+    std::fs::write(d.join("big.toml"), "memory_size = 1099511627776\n").unwrap();
+    let before = snapshot(&d);
+    let o = glider_in(&d, &["train", "--config", "big.toml", "--steps", "3000"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("memory_size"), "{}", stderr(&o));
+    assert_eq!(snapshot(&d), before);
+    std::fs::remove_dir_all(&d).ok();
+}
