@@ -3,8 +3,9 @@
 //! uninterrupted bit for bit, one algorithm's checkpoint is refused by
 //! another with a clear message, and `glider train` refuses an unknown
 //! `--algo` or another algorithm's config field before anything runs.
+mod common;
+use common::glider;
 use std::path::PathBuf;
-use std::process::Command;
 use trainer::algos::{naf, ppo, racer};
 use trainer::common::Algorithm;
 
@@ -167,13 +168,6 @@ fn a_checkpoint_of_another_algorithm_is_refused() {
     assert!(e.contains("holds a racer run, not ppo"), "{e}");
     assert!(racer::Racer::load(&p).is_ok());
     std::fs::remove_dir_all(&d).ok();
-}
-
-fn glider(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 #[test]

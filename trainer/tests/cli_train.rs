@@ -1,15 +1,9 @@
 //! `glider train` / `glider eval` end to end: refusal of nonsense, resume of
 //! a killed run equals the uninterrupted run bit for bit, the exported policy
 //! and its evaluation JSON.
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-cli-{}-{name}", std::process::id()));

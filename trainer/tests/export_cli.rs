@@ -3,16 +3,11 @@
 //! architecture and CRC in a comment; round trip by parsing the text back
 //! and by compiling and running the Rust output.
 
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 use trainer::export::parse_exported;
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
-}
 
 fn temp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-export-{}-{name}", std::process::id()));

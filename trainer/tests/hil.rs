@@ -8,6 +8,8 @@
 //! The QEMU tests are skipped, with the reason printed, where
 //! qemu-system-arm is missing (CI installs it, scripts/test.sh).
 
+mod common;
+use common::glider;
 use glider_link::{
     cobs, decode, mode, Deframer, ErrorCode, Frame, Message, MAX_FRAME, MAX_PAYLOAD,
 };
@@ -123,13 +125,6 @@ impl Drop for Qemu {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
-}
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
 }
 
 fn ok(o: &Output) -> String {

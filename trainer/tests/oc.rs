@@ -4,22 +4,16 @@
 //! refusal of bad input.
 #![cfg(feature = "oc")]
 
+mod common;
+use common::glider;
 use glider_core::{advance, height_above_ground, Objective, Params, State};
 use std::path::PathBuf;
-use std::process::{Command, Output};
 use trainer::oc::dual::Dual;
 use trainer::oc::guess::constant_torque_flight;
 use trainer::oc::hyper::Hyper;
 use trainer::oc::ipopt::Nlp;
 use trainer::oc::solve::{solve, OcSpec};
 use trainer::oc::Shooting;
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-oc-{}-{name}", std::process::id()));

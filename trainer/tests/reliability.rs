@@ -2,17 +2,11 @@
 //! inputs that are not regular files or are too large are refused (no
 //! hang); argument checks happen before anything is created; OS errors are
 //! reported once.
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .expect("run glider")
-}
 
 /// Runs glider, killing it if it takes longer than `limit` (a hang).
 fn glider_within(args: &[&str], limit: Duration) -> Output {

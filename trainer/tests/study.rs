@@ -1,8 +1,9 @@
 //! `glider study` and trainer::study: time to the figure, medians, curves,
 //! read from constructed run directories.
 
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use trainer::study::{learning_curve, summarize, Figure};
 
 fn run_dir(
@@ -200,13 +201,6 @@ fn validation_share_delays_the_figure() {
         assert_eq!(o.status.code(), Some(2), "{bad}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("--val-share must be between 0 and 1"));
     }
-}
-
-fn glider(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .unwrap()
 }
 
 fn s(p: &Path) -> &str {

@@ -2,17 +2,11 @@
 //! --threads auto`): the pick rule, the measurement's shape, and a run that
 //! picks its count recording it and giving the bits of a run given that
 //! count by hand; an algorithm that cannot measure refuses it.
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use trainer::common::run::{pick_threads, THREAD_GAIN};
 use trainer::racer::{gradient_rates, Config};
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-threads-{}-{name}", std::process::id()));

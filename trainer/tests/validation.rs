@@ -4,19 +4,13 @@
 //! --randomize-model SIGMA` (σ = 0 is the nominal run bit for bit; the
 //! models drawn are a function of the seed and the episode only; bad σ
 //! refused).
+mod common;
+use common::glider;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use trainer::racer::{Config, Racer};
 use trainer::randomize::episode_factors;
 use trainer::robustness::{train_starts, Condition, StartSet, Study};
 use trainer::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};
-
-fn glider(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_glider"))
-        .args(args)
-        .output()
-        .expect("run glider")
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-val-{}-{name}", std::process::id()));

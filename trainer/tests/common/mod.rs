@@ -4,6 +4,15 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// Runs the `glider` binary with `args` (standard input closed, output
+/// captured) and waits for it.
+pub fn glider(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_glider"))
+        .args(args)
+        .output()
+        .expect("run glider")
+}
+
 /// Runs the `glider` binary with `args` in `cwd` and waits for it.
 pub fn glider_in(cwd: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_glider"))
