@@ -43,11 +43,12 @@ use policy_runtime::{
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::OnceLock;
+use trainer::algos::racer::{Config, Racer, OUT_M};
 use trainer::common::evaluate::{actor_spec, encode_spec};
 use trainer::common::net::{Mlp, Tape};
 use trainer::common::standardize::Standardizer;
+use trainer::common::Algorithm;
 use trainer::eval::{fly, Precision};
-use trainer::racer::{Config, Racer, OUT_M};
 
 /// States per network: 10⁵ in release (CI), fewer in a debug build.
 fn counts() -> (usize, usize, usize) {

@@ -9,7 +9,8 @@
 //! 3 GEMMs per layer, 2 FLOP per multiply–accumulate) and its ratio to the
 //! sgemm peak.
 use std::time::Instant;
-use trainer::racer::{Config, Racer};
+use trainer::algos::racer::{Config, Racer};
+use trainer::common::Algorithm;
 
 fn sgemm_peak(n: usize, reps: usize) -> f64 {
     let a = vec![1.0f32; n * n];

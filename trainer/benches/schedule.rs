@@ -11,7 +11,8 @@
 //! repeats of STEPS (default 10,000) environment steps each. Run it on an
 //! idle machine: the figures are wall-clock.
 use std::time::Instant;
-use trainer::racer::{Config, Racer};
+use trainer::algos::racer::{Config, Racer};
+use trainer::common::Algorithm;
 
 /// Best-of-3 (env steps/s, grad steps/s) of `steps` environment steps from `base`.
 fn rate(base: &Racer, lockstep: bool, threads: usize, split: f64, steps: u64) -> (f64, f64) {

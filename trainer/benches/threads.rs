@@ -1,14 +1,14 @@
 //! Where splitting a gradient batch over threads pays: Racer's gradient
 //! steps per second on 1 and 2 threads (the measurement behind `threads =
-//! 0` / `glider train --threads auto`, [`trainer::racer::gradient_rates`])
+//! 0` / `glider train --threads auto`, [`trainer::algos::racer::gradient_rates`])
 //! for several network sizes and batch sizes, with the count
 //! [`trainer::common::run::pick_threads`] picks from them.
 //!
 //! `cargo bench -p trainer --bench threads [-- MAX_THREADS]` prints the CPU
 //! and one row per (hidden layers, batch). Run it on an idle machine: the
 //! figures are wall-clock.
+use trainer::algos::racer::{gradient_rates, Config};
 use trainer::common::run::pick_threads;
-use trainer::racer::{gradient_rates, Config};
 
 fn main() {
     let max: usize = std::env::args()

@@ -27,6 +27,3 @@ pub mod simulate;
 pub mod study;
 pub mod sweep;
 pub mod validation;
-
-/// Racer, at its historical path (`trainer::racer`).
-pub use algos::racer;

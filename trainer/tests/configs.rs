@@ -53,7 +53,7 @@ fn check(path: &Path, scratch: &Path) {
     let warmup = file
         .get("warmup_steps")
         .and_then(|v| v.as_integer())
-        .unwrap_or(trainer::racer::Config::default().warmup_steps as i64);
+        .unwrap_or(trainer::algos::racer::Config::default().warmup_steps as i64);
     let steps = (warmup + 256).to_string();
     let o = Command::new(env!("CARGO_BIN_EXE_glider"))
         .args(["train", "--config"])

@@ -297,6 +297,7 @@ fn one_training_owns_a_run_directory_and_sigint_checkpoints() {
 #[test]
 fn a_huge_or_padded_checkpoint_is_refused_from_its_header() {
     use trainer::algos::racer::Racer;
+    use trainer::common::Algorithm;
     let d = tmp("ckpt-header");
     tiny_run(&d, "D", "7");
     let good = std::fs::read(d.join("D/checkpoint.bin")).unwrap();

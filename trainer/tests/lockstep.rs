@@ -5,6 +5,7 @@
 //! runs.
 use std::path::PathBuf;
 use trainer::algos::racer::{Config, Racer};
+use trainer::common::Algorithm;
 
 fn tiny(lockstep: bool, threads: usize) -> Config {
     Config {

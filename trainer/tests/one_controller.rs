@@ -5,8 +5,9 @@
 
 use glider_core::{Episode, Objective, Params, State, TaskConfig};
 use policy_runtime::{observation, squash, AlignedBytes, DynController, PolicyView};
+use trainer::algos::racer::{Config, Racer, OUT_M};
 use trainer::common::evaluate::actor_spec;
-use trainer::racer::{Config, Racer, OUT_M};
+use trainer::common::Algorithm;
 
 fn tiny() -> Config {
     Config {

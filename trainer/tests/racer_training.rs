@@ -1,6 +1,8 @@
 //! Training-level tests of Racer: learning on a small problem, determinism,
 //! resume-equals-uninterrupted, and the divergence guard.
-use trainer::racer::{Config, Racer, RacerError};
+use trainer::algos::racer::{Config, Racer};
+use trainer::common::Algorithm;
+use trainer::common::TrainError;
 
 /// A small, fast configuration (debug builds run the tests).
 fn tiny(seed: u64) -> Config {
@@ -86,10 +88,13 @@ fn checkpoints_refuse_other_versions_and_corruption() {
     let path = dir.join("checkpoint.bin");
     run(tiny(7), 2).save(&path).unwrap();
     let good = std::fs::read(&path).unwrap();
-    assert_eq!(&good[..12], trainer::racer::CHECKPOINT_MAGIC);
+    assert_eq!(&good[..12], trainer::common::checkpoint::CHECKPOINT_MAGIC);
     let mut bumped = good.clone();
     bumped[12] = bumped[12].wrapping_add(1);
-    let bumped_msg = format!("(version {})", trainer::racer::CHECKPOINT_VERSION + 1);
+    let bumped_msg = format!(
+        "(version {})",
+        trainer::common::checkpoint::CHECKPOINT_VERSION + 1
+    );
     let headless = good[14..].to_vec();
     let mut cut = good.clone();
     cut.truncate(good.len() / 2);
@@ -115,7 +120,7 @@ fn a_non_finite_weight_stops_training() {
     }
     r.net.params[3] = f32::NAN;
     match r.grad_step() {
-        Err(RacerError::Diverged { .. }) => {}
+        Err(TrainError::Diverged { .. }) => {}
         other => panic!("expected divergence, got {other:?}"),
     }
     assert!(trainer::common::evaluate::actor_spec(&r, "nan", None)
@@ -137,7 +142,7 @@ fn exported_actor_is_the_trained_mean() {
     let obs = r.memory.episodes[0].obs.clone();
     for o in obs.iter().take(50) {
         view.forward(o, &mut scratch, &mut out).unwrap();
-        let m = r.outputs(o).unwrap()[trainer::racer::OUT_M];
+        let m = r.outputs(o).unwrap()[trainer::algos::racer::OUT_M];
         assert!(
             (out[0] - m).abs() <= 1e-5 * (1.0 + m.abs()),
             "runtime {} vs training {m}",

@@ -5,8 +5,8 @@
 mod common;
 use common::glider;
 use std::path::{Path, PathBuf};
+use trainer::algos::racer::{gradient_rates, Config};
 use trainer::common::run::{pick_threads, THREAD_GAIN};
-use trainer::racer::{gradient_rates, Config};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-threads-{}-{name}", std::process::id()));

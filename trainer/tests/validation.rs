@@ -7,7 +7,8 @@
 mod common;
 use common::glider;
 use std::path::{Path, PathBuf};
-use trainer::racer::{Config, Racer};
+use trainer::algos::racer::{Config, Racer};
+use trainer::common::Algorithm;
 use trainer::randomize::episode_factors;
 use trainer::robustness::{train_starts, Condition, StartSet, Study};
 use trainer::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};

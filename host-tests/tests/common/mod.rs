@@ -1,8 +1,9 @@
 //! Helpers shared by the closed-loop and export-chain tests.
 
 use host_tests::{TEST_MEAN, TEST_SCALE};
+use trainer::algos::racer::{Config, Racer};
 use trainer::common::standardize::Standardizer;
-use trainer::racer::{Config, Racer};
+use trainer::common::Algorithm;
 
 /// A trainer network of hidden widths `hidden` with the seeded initial
 /// weights of `Racer::new` (output layer at full scale, so the policy

@@ -76,9 +76,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-pub use crate::common::checkpoint::{CHECKPOINT_MAGIC, CHECKPOINT_VERSION};
-pub use crate::common::TrainError as RacerError;
-
 /// One stored episode, with the quantities Retrace keeps per step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StoredEpisode {
@@ -559,39 +556,5 @@ impl Algorithm for Racer {
             .map_err(|e| TrainError::InvalidConfig(format!("--init-policy: {e}")))?;
         self.norm = Some(norm);
         Ok(())
-    }
-}
-
-impl Racer {
-    /// A fresh run ([`Algorithm::new`]).
-    ///
-    /// # Errors
-    /// [`TrainError::InvalidConfig`].
-    pub fn new(cfg: Config) -> Result<Self, TrainError> {
-        <Self as Algorithm>::new(cfg)
-    }
-
-    /// Flies one training episode ([`Algorithm::run_episode`]).
-    ///
-    /// # Errors
-    /// [`TrainError::Diverged`], [`TrainError::Episode`].
-    pub fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
-        <Self as Algorithm>::run_episode(self)
-    }
-
-    /// Writes a checkpoint ([`Algorithm::save`]).
-    ///
-    /// # Errors
-    /// [`TrainError::Checkpoint`].
-    pub fn save(&self, path: &std::path::Path) -> Result<(), TrainError> {
-        <Self as Algorithm>::save(self, path)
-    }
-
-    /// Reads a checkpoint ([`Algorithm::load`]).
-    ///
-    /// # Errors
-    /// [`TrainError::Checkpoint`] or an invalid config.
-    pub fn load(path: &std::path::Path) -> Result<Self, TrainError> {
-        <Self as Algorithm>::load(path)
     }
 }

@@ -4,8 +4,8 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Subcommand};
 use std::io::Write;
 use std::path::PathBuf;
+use trainer::algos::racer::Config;
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
-use trainer::racer::Config;
 use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
 use trainer::sweep::plan::{
     parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE, ENERGY_CONFIG_FILE,
