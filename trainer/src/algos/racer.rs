@@ -47,6 +47,7 @@
 //! batch itself (samples copied out of the memory, the gradient of a part,
 //! the refresh) is `racer/batch.rs`.
 
+mod act;
 mod batch;
 mod calibrate;
 pub mod config;
@@ -225,7 +226,7 @@ impl Racer {
     /// that m is, bit for bit, the exported policy's action for this
     /// observation.
     pub fn outputs(&self, obs: &[f32; N_FEATURES]) -> Option<[f32; N_OUTPUTS]> {
-        lockstep::outputs_of(&self.net, self.norm.as_ref(), obs)
+        act::outputs_of(&self.net, self.norm.as_ref(), obs)
     }
 
     /// Gradient parts per step: one per thread, or the lockstep schedule's
@@ -499,7 +500,7 @@ impl Algorithm for Racer {
         let mut st = StoredEpisode::empty();
         let outcome = loop {
             let sigma = self.sigma();
-            let step = lockstep::act_step(
+            let step = act::act_step(
                 &self.net,
                 self.norm.as_ref(),
                 sigma,
