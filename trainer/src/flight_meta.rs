@@ -35,6 +35,28 @@ pub struct FlightMeta {
     pub policy: Option<String>,
 }
 
+impl FlightMeta {
+    /// The sidecar of a closed-loop flight of the policy file `policy`
+    /// (metadata `md`) on a body of `precision`, written by `writer`.
+    pub fn of_policy(
+        md: &policy_runtime::Metadata,
+        precision: crate::eval::Precision,
+        writer: &str,
+        policy: &Path,
+    ) -> Self {
+        Self {
+            columns: COLUMNS.into(),
+            beta: md.beta,
+            rho: md.rho,
+            dt: md.dt,
+            substeps: md.substeps,
+            precision: format!("{precision:?}").to_lowercase(),
+            writer: writer.into(),
+            policy: Some(policy.display().to_string()),
+        }
+    }
+}
+
 /// Reading or writing a sidecar failed.
 #[derive(Debug, Error)]
 pub enum MetaError {

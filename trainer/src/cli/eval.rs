@@ -5,7 +5,7 @@ use policy_runtime::PolicyView;
 use std::io::Write as _;
 use std::path::PathBuf;
 use trainer::eval::{fly, read_policy, EvalError, Precision};
-use trainer::flight_meta::{write_trajectory, FlightMeta, COLUMNS};
+use trainer::flight_meta::{write_trajectory, FlightMeta};
 
 /// Fly a policy file deterministically (its mean action, through
 /// policy-runtime) from rest and print outcome, x_T, θ_T, T, E.
@@ -48,16 +48,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         let md = *PolicyView::from_bytes(bytes.as_bytes())
             .map_err(EvalError::Decode)?
             .metadata();
-        let meta = FlightMeta {
-            columns: COLUMNS.into(),
-            beta: md.beta,
-            rho: md.rho,
-            dt: md.dt,
-            substeps: md.substeps,
-            precision: format!("{:?}", a.precision).to_lowercase(),
-            writer: "glider eval".into(),
-            policy: Some(a.policy.display().to_string()),
-        };
+        let meta = FlightMeta::of_policy(&md, a.precision, "glider eval", &a.policy);
         write_trajectory(out, &f.rows, &meta)?;
         trainer::fsio::wrote(out);
         trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));

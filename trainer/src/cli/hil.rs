@@ -22,7 +22,7 @@ use std::net::TcpStream;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use trainer::eval::{fly_with, read_policy, EvalError, Precision};
-use trainer::flight_meta::{write_trajectory, FlightMeta, COLUMNS};
+use trainer::flight_meta::{write_trajectory, FlightMeta};
 
 /// Fly a policy with the flight controller in the loop, or upload one to it.
 #[derive(Debug, Args)]
@@ -558,16 +558,7 @@ fn fly(a: FlyArgs) -> Result<()> {
         trainer::fsio::wrote(out);
     }
     if let Some(out) = &a.out {
-        let meta = FlightMeta {
-            columns: COLUMNS.into(),
-            beta: md.beta,
-            rho: md.rho,
-            dt: md.dt,
-            substeps: md.substeps,
-            precision: format!("{:?}", a.precision).to_lowercase(),
-            writer: "glider hil fly".into(),
-            policy: Some(a.policy.display().to_string()),
-        };
+        let meta = FlightMeta::of_policy(&md, a.precision, "glider hil fly", &a.policy);
         write_trajectory(out, &f.rows, &meta)?;
         trainer::fsio::wrote(out);
         trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));
