@@ -121,6 +121,69 @@ pub fn read_text(path: &Path, limit: u64) -> Result<String, InputError> {
     })
 }
 
+/// The suffix of a gzip-compressed table that [`open_table`] reads in
+/// place of the plain one (`episodes.csv.gz` for `episodes.csv`).
+pub const GZ_SUFFIX: &str = ".gz";
+
+/// `path` with [`GZ_SUFFIX`] appended: where the compressed copy of a
+/// table is kept.
+pub fn gz_twin(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(GZ_SUFFIX);
+    PathBuf::from(s)
+}
+
+/// Opens a text table (a CSV log) for reading, compressed or not: `path`
+/// itself when it exists (gzip-decoded when its name ends in `.gz`),
+/// otherwise its compressed copy [`gz_twin`]`(path)`. The file must be a
+/// regular file of at most `limit` bytes, and its decompressed contents
+/// may not exceed `limit` either (a read past it fails with an error that
+/// names the limit), so a small compressed file cannot expand without
+/// bound.
+///
+/// # Errors
+/// [`InputError`]; a missing table is reported under `path`'s own name.
+pub fn open_table(path: &Path, limit: u64) -> Result<Box<dyn Read>, InputError> {
+    let twin = gz_twin(path);
+    let (file, gz) = if !path.exists() && twin.is_file() {
+        (open_regular(&twin, limit)?, true)
+    } else {
+        let gz = path.to_str().is_some_and(|s| s.ends_with(GZ_SUFFIX));
+        (open_regular(path, limit)?, gz)
+    };
+    if !gz {
+        return Ok(Box::new(file));
+    }
+    Ok(Box::new(Capped {
+        inner: flate2::read::MultiGzDecoder::new(std::io::BufReader::new(file)),
+        left: limit,
+        limit,
+    }))
+}
+
+/// A reader that fails once more than `limit` bytes have been read.
+struct Capped<R> {
+    inner: R,
+    left: u64,
+    limit: u64,
+}
+
+impl<R: Read> Read for Capped<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        match self.left.checked_sub(n as u64) {
+            Some(left) => {
+                self.left = left;
+                Ok(n)
+            }
+            None => Err(std::io::Error::other(format!(
+                "decompressed contents exceed the {}-byte limit for this input",
+                self.limit
+            ))),
+        }
+    }
+}
+
 /// The temporary file [`write_atomic`] writes before renaming it to `path`:
 /// `.NAME.tmp` in the same directory (so the rename stays on one file
 /// system).
@@ -419,6 +482,41 @@ pub fn wrote(path: &Path) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tables_are_read_plain_or_compressed_within_the_limit() {
+        let dir = std::env::temp_dir().join(format!("glider-fsio-gz-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let text = "a,b\n1,2\n".repeat(100);
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        enc.write_all(text.as_bytes()).unwrap();
+        let packed = enc.finish().unwrap();
+        let plain = dir.join("t.csv");
+        std::fs::write(gz_twin(&plain), &packed).unwrap();
+        let read = |p: &Path, limit| -> std::io::Result<String> {
+            let mut s = String::new();
+            open_table(p, limit).unwrap().read_to_string(&mut s)?;
+            Ok(s)
+        };
+        // Only the compressed copy exists: read through the plain name.
+        assert_eq!(read(&plain, 1 << 20).unwrap(), text);
+        assert_eq!(read(&gz_twin(&plain), 1 << 20).unwrap(), text);
+        // Expanding past the limit fails; the compressed file is under it.
+        assert!(packed.len() < 200);
+        let e = read(&plain, 200).unwrap_err();
+        assert!(e.to_string().contains("200-byte limit"), "{e}");
+        // The plain file wins when both exist.
+        std::fs::write(&plain, "x\n").unwrap();
+        assert_eq!(read(&plain, 1 << 20).unwrap(), "x\n");
+        // Neither: the error names the plain file.
+        let missing = dir.join("none.csv");
+        let e = open_table(&missing, 1 << 20).err().unwrap();
+        assert!(
+            e.to_string().contains("none.csv") && !e.to_string().contains(".gz"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn outputs_are_not_overwritten_unless_created_here() {

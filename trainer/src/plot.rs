@@ -88,7 +88,9 @@ pub enum PlotError {
 }
 
 /// Reads the named columns of a CSV file as numbers (a cell that is not a
-/// number becomes NaN, so text columns such as `outcome` can be skipped).
+/// number becomes NaN, so text columns such as `outcome` can be skipped);
+/// a file kept only compressed (`NAME.csv.gz`) is read the same
+/// ([`crate::fsio::open_table`]).
 ///
 /// # Errors
 /// The file cannot be read (or is not a regular file, or is larger than
@@ -100,7 +102,7 @@ pub fn read_columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, PlotEr
         path: p.clone(),
         msg,
     };
-    let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
+    let file = crate::fsio::open_table(path, crate::fsio::MAX_CSV_BYTES)?;
     let mut rdr = csv::Reader::from_reader(file);
     let header = rdr.headers().map_err(|e| input(e.to_string()))?.clone();
     let mut idx = Vec::new();

@@ -338,3 +338,53 @@ fn landings_heat_map_is_drawn_and_refused_without_landings() {
         assert!(String::from_utf8_lossy(&o.stderr).contains(flag));
     }
 }
+
+/// Committed results keep their run logs compressed (`episodes.csv.gz`,
+/// `evals.csv.gz`): `glider study` reads them as the plain files, a damaged
+/// compressed log names the file, and a resume of such a run says to
+/// decompress it first.
+#[test]
+fn compressed_logs_read_as_plain() {
+    use std::io::Write as _;
+    let plain = time_runs("gz-plain");
+    let packed = time_runs("gz-packed");
+    for name in ["episodes.csv", "evals.csv"] {
+        let p = packed[0].join(name);
+        let bytes = std::fs::read(&p).unwrap();
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+        enc.write_all(&bytes).unwrap();
+        std::fs::write(packed[0].join(format!("{name}.gz")), enc.finish().unwrap()).unwrap();
+        std::fs::remove_file(&p).unwrap();
+    }
+    let summary = |run: &Path, tag: &str| {
+        let json = run.with_file_name(format!("glider-study-{}-{tag}.json", std::process::id()));
+        let o = glider(&[
+            "study",
+            "--run",
+            s(run),
+            "--block",
+            "10",
+            "--json",
+            s(&json),
+            "--force",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        // The run's directory name differs; everything measured must not.
+        v["runs"][0]["run"] = serde_json::Value::Null;
+        v
+    };
+    assert_eq!(summary(&packed[0], "packed"), summary(&plain[0], "plain"));
+    // A truncated compressed log is an error naming it, not a short read.
+    let gz = packed[0].join("evals.csv.gz");
+    let bytes = std::fs::read(&gz).unwrap();
+    std::fs::write(&gz, &bytes[..bytes.len() / 2]).unwrap();
+    let o = glider(&["study", "--run", s(&packed[0])]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.starts_with("error:") && err.contains("evals.csv"),
+        "{err}"
+    );
+}

@@ -54,6 +54,17 @@ pub enum LogError {
         /// What differs.
         what: String,
     },
+    /// A log kept only compressed (`episodes.csv.gz`, as in `results/`):
+    /// readers take it as it is, but a resumed run appends to the plain
+    /// file, so the resume is refused until it is decompressed.
+    #[error(
+        "{path} is kept compressed ({path}.gz): decompress it (gunzip -k {path}.gz) to resume \
+         the run"
+    )]
+    Compressed {
+        /// The plain log the run would append to.
+        path: PathBuf,
+    },
     /// A file that is missing, not a regular file, or too large.
     #[error(transparent)]
     Input(#[from] InputError),
@@ -304,6 +315,11 @@ impl<R: Row> Log<R> {
         let text = match keep {
             None => format!("{}\n", R::HEADER),
             Some(mark) => {
+                if !path.exists() && crate::fsio::gz_twin(path).is_file() {
+                    return Err(LogError::Compressed {
+                        path: path.to_path_buf(),
+                    });
+                }
                 let old = read_text(path, MAX_CSV_BYTES)?;
                 let mismatch = |what: String| LogError::Mismatch {
                     path: path.to_path_buf(),
@@ -396,13 +412,14 @@ impl<R: Row> Log<R> {
     }
 }
 
-/// Every row of the log at `path`.
+/// Every row of the log at `path`, or of its compressed copy `path.gz`
+/// when only that exists ([`crate::fsio::open_table`]).
 ///
 /// # Errors
 /// [`LogError::Input`] for a missing file, [`LogError::Header`] for another
 /// header, [`LogError::Csv`] naming the row that does not parse.
 pub fn read<R: Row>(path: &Path) -> Result<Vec<R>, LogError> {
-    let file = crate::fsio::open_regular(path, MAX_CSV_BYTES)?;
+    let file = crate::fsio::open_table(path, MAX_CSV_BYTES)?;
     let mut rdr = csv::Reader::from_reader(file);
     let csv_err = |source| LogError::Csv {
         path: path.to_path_buf(),
@@ -490,6 +507,18 @@ mod tests {
         again.sync().unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), text);
         drop(again);
+        // A log kept only compressed is read, but not resumed into.
+        let gz = crate::fsio::gz_twin(&p);
+        let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+        std::io::Write::write_all(&mut enc, text.as_bytes()).unwrap();
+        std::fs::write(&gz, enc.finish().unwrap()).unwrap();
+        std::fs::remove_file(&p).unwrap();
+        assert_eq!(read::<EvalRow>(&p).unwrap().len(), 4);
+        let e = Log::<EvalRow>::open(&p, Some(&at3)).err().unwrap();
+        assert!(matches!(e, LogError::Compressed { .. }), "{e}");
+        assert!(e.to_string().contains("gunzip -k"), "{e}");
+        assert!(!p.exists());
+        std::fs::remove_file(&gz).unwrap();
         // A log from before the validation set still reads.
         std::fs::write(&p, "episode,env_steps,grad_steps,wall_s,outcome,x_T,theta_T,T,E\n1,2,3,4.0,landed,100,45,120,1\n").unwrap();
         let old = read::<EvalRow>(&p).unwrap();

@@ -228,7 +228,7 @@ impl StartSet {
             path: path.display().to_string(),
             source,
         };
-        let file = crate::fsio::open_regular(path, crate::fsio::MAX_CSV_BYTES)?;
+        let file = crate::fsio::open_table(path, crate::fsio::MAX_CSV_BYTES)?;
         let mut rdr = csv::Reader::from_reader(file);
         let mut states = Vec::new();
         for row in rdr.deserialize::<Row>() {
