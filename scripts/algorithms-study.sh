@@ -16,6 +16,8 @@
 #                                      episodes of every run, bins of 50
 #   results/algorithms/runs/RUN/       each finished run's CSV logs, run.json
 #                                      and policy (what the study reads)
+# Before committing: OUT_OF_TREE=results/algorithms scripts/lean-results.sh
+# (the raw CSV logs leave the tree, listed with their SHA-256 in LOGS.md).
 # Run directories: runs/algorithms/OBJ-ALGO-sSEED (a killed study resumes
 # them: rerun the script). OBJECTIVES="time energy" adds the energy task.
 #

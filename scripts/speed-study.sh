@@ -12,6 +12,8 @@
 #   OBJ-val.md, OBJ-val.json
 #   results/speed/NAME/runs/OBJ-sSEED/   config.toml, CSV logs, run.json,
 #                                        the policy and its report
+# Before committing: OUT_OF_TREE=results/speed scripts/lean-results.sh (the
+# raw CSV logs leave the tree, listed with their SHA-256 in LOGS.md).
 # Run directories: runs/speed/NAME/OBJ-sSEED (a killed study resumes them:
 # rerun the script; a finished run is not redone).
 #

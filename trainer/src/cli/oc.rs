@@ -31,7 +31,7 @@ pub struct OcArgs {
     #[arg(long, default_value_t = 1)]
     pub starts: usize,
     /// Initial guess: the flight of this policy file, an earlier solution's
-    /// trajectory.csv, or `constant` (the constant torque that lands nearest
+    /// trajectory.csv (or its compressed trajectory.csv.gz), or `constant` (the constant torque that lands nearest
     /// to x = 100; it converges for few bodies) [default: the --compare
     /// policy; without either, the command refuses at once].
     #[arg(long)]
@@ -201,8 +201,14 @@ mod with_ipopt {
             (Some(p), _) if p.as_os_str() == "constant" => {
                 best_constant_torque(&params, 100.0, a.interval.max(1e-3), a.substeps, 1000.0)
             }
-            (Some(p), _) if p.extension().is_some_and(|e| e == "csv") => {
-                let text = std::fs::read_to_string(p)
+            (Some(p), _)
+                if p.to_str()
+                    .is_some_and(|s| s.ends_with(".csv") || s.ends_with(".csv.gz")) =>
+            {
+                // A committed solution keeps its trajectory compressed.
+                let mut text = String::new();
+                trainer::fsio::open_table(p, trainer::fsio::MAX_CSV_BYTES)?
+                    .read_to_string(&mut text)
                     .with_context(|| format!("reading {}", p.display()))?;
                 Some(Reference::from_trajectory_csv(&text).with_context(|| {
                     format!("{}: not a `glider oc` trajectory.csv", p.display())
