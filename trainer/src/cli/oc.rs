@@ -99,14 +99,14 @@ mod with_ipopt {
     use super::OcArgs;
     use anyhow::{Context, Result};
     use glider_core::{wrap_angle, Params};
+    use glider_oc::guess::best_constant_torque;
+    use glider_oc::solve::{solve, OcSpec};
+    use glider_oc::{flight_rows, replay_defect, Reference};
     use serde::Serialize;
     use std::io::Write as _;
     use std::path::Path;
     use trainer::eval::{fly, read_policy, Flight, Precision};
-    use trainer::oc::guess::best_constant_torque;
     use trainer::oc::plot::{compare_svg, Curve};
-    use trainer::oc::solve::{solve, OcSpec};
-    use trainer::oc::{flight_rows, replay_defect, Reference};
     use trainer::simulate::{simulate, write_csv, Schedule, SimSpec};
 
     /// The open-loop replay of the torques from the start (`glider simulate --torques`).

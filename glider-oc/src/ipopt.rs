@@ -369,11 +369,23 @@ extern "C" fn intermediate(
     Bool::from(r.unwrap_or(false))
 }
 
+/// The lock that keeps IPOPT solves in this process one at a time (see
+/// [`solve`]).
+pub static IPOPT_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Solves `nlp` from `x0` with IPOPT and the given options (a limited-memory
 /// Hessian where `nlp` gives none).
 ///
 /// Returns `None` if IPOPT refused to create the problem.
+///
+/// IPOPT 3.11 with MUMPS keeps global state (MUMPS's Fortran work arrays),
+/// so two solves at once in one process crash: every solve in this process
+/// holds [`IPOPT_LOCK`] from the problem's creation to its release, and
+/// solves from several threads run one after the other.
 pub fn solve(nlp: &mut dyn Nlp, x0: &[f64], options: &[Opt]) -> Option<Solution> {
+    // A panic in another solve (caught in the callbacks, so rare) leaves
+    // nothing half-done that this one reads: the lock only orders solves.
+    let _one_at_a_time = IPOPT_LOCK.lock().unwrap_or_else(|e| e.into_inner());
     let (n, m) = (nlp.n(), nlp.m());
     let (mut xl, mut xu) = nlp.bounds();
     let (mut gl, mut gu) = nlp.constraint_bounds();

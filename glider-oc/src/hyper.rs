@@ -267,7 +267,7 @@ impl Real for Hyper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::oc::dual::Dual;
+    use crate::dual::Dual;
 
     fn f<R: Real>(x: R, y: R) -> R {
         (x * y).sin() + (x / y).exp() - (x * x + y * y).sqrt() * y.tanh() + (-x).abs() * y.cos()
