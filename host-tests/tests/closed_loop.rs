@@ -15,7 +15,7 @@ use policy_runtime::{AlignedBytes, DynController, PolicyView};
 use std::path::Path;
 use std::process::Command;
 use trainer::common::evaluate::{actor_spec, encode_spec};
-use trainer::eval::{fly, Precision};
+use trainer::flight::eval::{fly, Precision};
 mod common;
 
 /// One row: t, x, y, θ, u, v, w, τ (τ of the interval that starts here; the
@@ -203,7 +203,11 @@ fn check_policy(label: &str, path: &Path, dir: &Path) -> Vec<F64Gap> {
                 o
             })
             .collect();
-        compare_rows(&format!("{what}, trainer::eval::fly"), &ours, &lib_rows);
+        compare_rows(
+            &format!("{what}, trainer::flight::eval::fly"),
+            &ours,
+            &lib_rows,
+        );
 
         // The binary.
         let csv = dir.join(format!("traj-{i}.csv"));
@@ -246,7 +250,7 @@ fn check_policy(label: &str, path: &Path, dir: &Path) -> Vec<F64Gap> {
             de: (lib64.e - f64::from(energy)).abs(),
         };
         eprintln!(
-            "{what}: {} rows ({steps} torques + landing) bit-identical to trainer::eval::fly and \
+            "{what}: {} rows ({steps} torques + landing) bit-identical to trainer::flight::eval::fly and \
              `glider eval --precision f32 --out` CSV; {outcome} at x_T = {}, T = {}; f64 flight: \
              |Δx_T| = {:.3e}, |ΔT| = {:.3e}, |Δθ_T| = {:.3e}°, |ΔE| = {:.3e} ({} steps)",
             ours.len(),

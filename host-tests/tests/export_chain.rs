@@ -13,7 +13,7 @@ use policy_runtime::{
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use trainer::common::evaluate::{actor_spec, encode_spec};
-use trainer::eval::{fly, Precision};
+use trainer::flight::eval::{fly, Precision};
 mod common;
 
 /// A trainer network of hidden widths `hidden`, exported by the trainer.

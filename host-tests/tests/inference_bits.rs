@@ -4,7 +4,7 @@
 //!
 //! Networks: trainer `Racer`s of several shapes with seeded random weights
 //! (and random biases), exported through the trainer's own export path
-//! (`trainer::eval::actor_spec` → `encode_spec`); tanh and ReLU networks
+//! (`trainer::flight::eval::actor_spec` → `encode_spec`); tanh and ReLU networks
 //! the runtime supports but the trainer cannot export (its network is
 //! softsign only), encoded directly; and every committed policy file
 //! (`policies/*.policy`, `firmware/qemu-cortex-m4/policies/*.glpf`).
@@ -14,12 +14,12 @@
 //! random torques, uniformly random states, and states with extreme
 //! components: ±0, denormals, ±1e30, ±f32::MAX/2, ±f32::MAX, ±∞, NaN):
 //! * the const-generic `Controller::action`, `forward_dyn` on the features,
-//!   and `DynController::action` — what `trainer::eval::fly` calls at each
+//!   and `DynController::action` — what `trainer::flight::eval::fly` calls at each
 //!   control interval (eval.rs has no other per-state action function) —
 //!   give identical `f32::to_bits`, finite, for every state within the
 //!   controller's range (`policy_runtime::STATE_LIMIT`), and both
 //!   controllers refuse exactly the states outside it (`StateError`);
-//! * along flights flown by `trainer::eval::fly` at f32 itself, every
+//! * along flights flown by `trainer::flight::eval::fly` at f32 itself, every
 //!   torque it recorded equals `Controller::torque` of the recorded state
 //!   bit for bit;
 //! * the trainer's batched training pass (`trainer::common::net::Mlp::forward`,
@@ -48,7 +48,7 @@ use trainer::common::evaluate::{actor_spec, encode_spec};
 use trainer::common::net::{Mlp, Tape};
 use trainer::common::standardize::Standardizer;
 use trainer::common::Algorithm;
-use trainer::eval::{fly, Precision};
+use trainer::flight::eval::{fly, Precision};
 
 /// States per network: 10⁵ in release (CI), fewer in a debug build.
 fn counts() -> (usize, usize, usize) {
@@ -334,7 +334,7 @@ fn check_network(
     let bytes = bytes.as_bytes();
     let view = PolicyView::from_bytes(bytes).unwrap_or_else(|e| panic!("{label}: {e}"));
     let arch = view.arch().clone();
-    // As `trainer::eval::fly` builds it.
+    // As `trainer::flight::eval::fly` builds it.
     let mut dyn_ctl = DynController::new(view.clone()).expect("7 inputs");
     let ctl = const_controller(bytes)
         .unwrap_or_else(|| panic!("{label}: shape {:?} not compiled in", arch.hidden()))
@@ -443,7 +443,7 @@ fn check_network(
     eprintln!(
         "{label}: {checked} of the {} states (stride {stride}) bit-identical across DynController (trainer eval) / Controller \
          (and forward_dyn on 1/8) ({} along flights, {} uniform, {} extreme; {nan} states refused by both \
-         controllers as outside the range, e.g. ±1e30, ±inf, NaN), plus {flown} torques of trainer::eval::fly f32 flights",
+         controllers as outside the range, e.g. ±1e30, ±inf, NaN), plus {flown} torques of trainer::flight::eval::fly f32 flights",
         st.all.len(),
         st.traj,
         st.uniform,

@@ -482,11 +482,11 @@ pub fn write_policy(
     // metadata bounds): what every reader of the file will check.
     let mut policy = Policy::decode(&bytes, "the policy file would be refused")?;
     if evaluate && spec.metadata.eval.is_none() {
-        let f = trainer::eval::fly(
+        let f = trainer::flight::eval::fly(
             AlignedBytes::new(&bytes).as_bytes(),
             0.0,
             0.0,
-            trainer::eval::Precision::F64,
+            trainer::flight::eval::Precision::F64,
         )
         .map_err(|e| {
             let mut msg = e.to_string();

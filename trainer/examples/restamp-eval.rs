@@ -6,7 +6,7 @@
 //! `cargo run --release -p trainer --example restamp-eval -- policies/time-b0.1-r200.policy`
 use anyhow::{Context, Result};
 use policy_runtime::{encode, PolicySpec, PolicyView};
-use trainer::eval::{fly, read_policy, Precision};
+use trainer::flight::eval::{fly, read_policy, Precision};
 
 fn main() -> Result<()> {
     for path in std::env::args().skip(1) {

@@ -13,9 +13,8 @@
 
 pub mod algos;
 pub mod common;
-pub mod eval;
 pub mod export;
-pub mod flight_meta;
+pub mod flight;
 pub mod fsio;
 #[cfg(feature = "oc")]
 pub mod oc;
@@ -23,7 +22,6 @@ pub mod plot;
 pub mod pool;
 pub mod randomize;
 pub mod robustness;
-pub mod simulate;
 pub mod study;
 pub mod sweep;
 pub mod validation;

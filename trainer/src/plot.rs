@@ -64,11 +64,11 @@ pub enum PlotError {
         /// 1-based data row it starts from.
         row: usize,
         /// The simulator's error.
-        source: crate::simulate::SimulateError,
+        source: crate::flight::simulate::SimulateError,
     },
     /// The trajectory's sidecar could not be read.
     #[error(transparent)]
-    Meta(#[from] crate::flight_meta::MetaError),
+    Meta(#[from] crate::flight::meta::MetaError),
     /// A column the figure needs holds no finite number.
     #[error("{path}: column {column:?} holds no finite number")]
     NoFiniteValue {

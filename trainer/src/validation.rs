@@ -14,7 +14,7 @@
 //! log-normal as training's.
 //!
 //! Every validation flight is a deterministic flight of the exported policy
-//! through `policy-runtime`'s controller ([`crate::eval::fly_from`]), the
+//! through `policy-runtime`'s controller ([`crate::flight::eval::fly_from`]), the
 //! flight `glider eval` makes.
 //!
 //! The score ([`Score`], lower is better, compared field by field):
@@ -38,7 +38,7 @@
 //! distance to that tolerance max(|x_T − 100|/0.1, |θ_T − 45°|/1°).
 
 use crate::common::AlgoConfig;
-use crate::eval::{fly_from, fly_with_from, EvalError, Flight, Precision};
+use crate::flight::eval::{fly_from, fly_with_from, EvalError, Flight, Precision};
 use crate::robustness::lognormal_factor;
 use glider_core::{training_start, Outcome, State};
 use rand::{Rng, SeedableRng};

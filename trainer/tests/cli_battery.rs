@@ -385,7 +385,7 @@ fn simulate_reduces_a_huge_theta0_as_eval_does() {
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let reduced = trainer::eval::reduce_theta0(1e4);
+    let reduced = trainer::flight::trajectory::reduce_theta0(1e4);
     let o = glider_in(
         &d,
         &[

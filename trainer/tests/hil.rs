@@ -610,7 +610,7 @@ fn several_starts_with_model_noise_fly_as_the_host_flies_them() {
         rows.to_str().unwrap(),
     ]));
     assert!(out.starts_with("2 flights across the link"), "{out}");
-    let bytes = trainer::eval::read_policy(&policy(TIME)).unwrap();
+    let bytes = trainer::flight::eval::read_policy(&policy(TIME)).unwrap();
     let mut r = csv::Reader::from_path(&rows).unwrap();
     let head = r.headers().unwrap().clone();
     let col = |rec: &csv::StringRecord, name: &str| -> f64 {
@@ -630,9 +630,13 @@ fn several_starts_with_model_noise_fly_as_the_host_flies_them() {
             v: col(&rec, "v0"),
             w: col(&rec, "w0"),
         };
-        let host =
-            trainer::eval::fly_from(bytes.as_bytes(), &start, xi, trainer::eval::Precision::F32)
-                .unwrap();
+        let host = trainer::flight::eval::fly_from(
+            bytes.as_bytes(),
+            &start,
+            xi,
+            trainer::flight::eval::Precision::F32,
+        )
+        .unwrap();
         for (name, v) in [("x_t", host.x_t), ("t", host.t), ("e", host.e)] {
             assert_eq!(col(&rec, name).to_bits(), v.to_bits(), "flight {n}: {name}");
         }

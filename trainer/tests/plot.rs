@@ -1,8 +1,8 @@
 //! Figures: written from real CSVs; clear errors on bad input.
 
 use std::path::PathBuf;
+use trainer::flight::simulate::{simulate, write_csv, Schedule, SimSpec};
 use trainer::plot::{learning_curve_svg, trajectory_svg, PlotError};
-use trainer::simulate::{simulate, write_csv, Schedule, SimSpec};
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-plot-test-{}", std::process::id()));

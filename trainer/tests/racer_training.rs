@@ -150,8 +150,20 @@ fn exported_actor_is_the_trained_mean() {
         );
     }
     // The flight through the runtime is deterministic.
-    let a = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64).unwrap();
-    let b = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64).unwrap();
+    let a = trainer::flight::eval::fly(
+        bytes.as_bytes(),
+        0.0,
+        0.0,
+        trainer::flight::eval::Precision::F64,
+    )
+    .unwrap();
+    let b = trainer::flight::eval::fly(
+        bytes.as_bytes(),
+        0.0,
+        0.0,
+        trainer::flight::eval::Precision::F64,
+    )
+    .unwrap();
     assert_eq!(a, b);
 }
 

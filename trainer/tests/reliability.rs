@@ -335,7 +335,7 @@ fn eval_refuses_impossible_starts_and_reduces_theta0() {
     // θ0 = 0.3 + 2π·1592 ≈ 1.0e4: in f32, main's θ stopped changing. It is
     // reduced modulo 2π on input, so it flies as 0.3 + 2πk reduced does.
     let big = 0.3 + 2.0 * std::f64::consts::PI * 1592.0;
-    let reduced = trainer::eval::reduce_theta0(big);
+    let reduced = trainer::flight::trajectory::reduce_theta0(big);
     assert!((reduced - 0.3).abs() < 1e-9, "{reduced}");
     let json = |theta0: f64| -> serde_json::Value {
         let t = format!("{theta0}");
@@ -358,7 +358,7 @@ fn eval_refuses_impossible_starts_and_reduces_theta0() {
     assert_eq!(a["outcome"], "landed");
     // Within ±2π the angle is kept bit for bit.
     assert_eq!(
-        trainer::eval::reduce_theta0(-6.0).to_bits(),
+        trainer::flight::trajectory::reduce_theta0(-6.0).to_bits(),
         (-6.0f64).to_bits()
     );
 

@@ -5,7 +5,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use trainer::eval::{fly, read_policy, Precision};
+use trainer::flight::eval::{fly, read_policy, Precision};
 use trainer::robustness::{lognormal_factor, run, Condition, StartSet, Study};
 
 fn policy() -> PathBuf {

@@ -60,13 +60,13 @@ fn the_validation_set_is_fixed_drawn_from_training_starts_and_apart_from_the_tes
     // The test set is what `glider robustness --starts train` flies.
     let policy =
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r200.policy");
-    let bytes = trainer::eval::read_policy(&policy).unwrap();
+    let bytes = trainer::flight::eval::read_policy(&policy).unwrap();
     let study = Study {
         conditions: vec![Condition::model_noise(0.0)],
         flights: 5,
         starts: StartSet::Train,
         seed: TEST_SEED,
-        precision: trainer::eval::Precision::F64,
+        precision: trainer::flight::eval::Precision::F64,
     };
     let r = trainer::robustness::run(bytes.as_bytes(), &study, &|| {}).unwrap();
     let test = train_starts(TEST_SEED, 10_000);
@@ -313,8 +313,10 @@ fn evaluations_are_the_same_on_one_and_two_threads() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| trainer::common::run::evaluate(&r, trainer::eval::Precision::F64, &set))
-            .unwrap()
+        pool.install(|| {
+            trainer::common::run::evaluate(&r, trainer::flight::eval::Precision::F64, &set)
+        })
+        .unwrap()
     };
     let (o1, v1) = on(1);
     let (o2, v2) = on(2);
@@ -354,7 +356,7 @@ fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
 
 #[test]
 fn confirmation_misses_rank_the_networks_perfect_on_the_validation_set() {
-    use trainer::eval::{Flight, Precision};
+    use trainer::flight::eval::{Flight, Precision};
     use trainer::validation::{score, score_confirmed, ValidationSummary};
     let flight = |x_t: f64, theta: f64, t: f64| Flight {
         outcome: "landed".into(),

@@ -4,8 +4,8 @@ use clap::Args;
 use policy_runtime::PolicyView;
 use std::io::Write as _;
 use std::path::PathBuf;
-use trainer::eval::{fly, read_policy, EvalError, Precision};
-use trainer::flight_meta::{write_trajectory, FlightMeta};
+use trainer::flight::eval::{fly, read_policy, EvalError, Precision};
+use trainer::flight::meta::{write_trajectory, FlightMeta};
 
 /// Fly a policy file deterministically (its mean action, through
 /// policy-runtime) from rest and print outcome, x_T, θ_T, T, E.
@@ -40,7 +40,7 @@ pub struct EvalArgs {
 pub fn run(a: EvalArgs) -> Result<()> {
     if let Some(out) = &a.out {
         trainer::fsio::check_output(out)?;
-        trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(out))?;
+        trainer::fsio::check_output(&trainer::flight::meta::sidecar_path(out))?;
     }
     let bytes = read_policy(&a.policy)?;
     let f = fly(bytes.as_bytes(), a.x0, a.theta0, a.precision)?;
@@ -51,7 +51,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         let meta = FlightMeta::of_policy(&md, a.precision, "glider eval", &a.policy);
         write_trajectory(out, &f.rows, &meta)?;
         trainer::fsio::wrote(out);
-        trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));
+        trainer::fsio::wrote(&trainer::flight::meta::sidecar_path(out));
     }
     if a.json {
         writeln!(std::io::stdout(), "{}", serde_json::to_string_pretty(&f)?)?;

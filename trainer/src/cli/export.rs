@@ -2,8 +2,8 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use std::path::PathBuf;
-use trainer::eval::read_policy;
 use trainer::export::{export_source, identifier, Format};
+use trainer::flight::eval::read_policy;
 
 /// Write a policy file as source code for firmware: a 4-byte-aligned C
 /// array or a Rust `static` with `#[repr(align(4))]`.

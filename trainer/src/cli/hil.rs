@@ -21,8 +21,8 @@ use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-use trainer::eval::{fly_with, read_policy, EvalError, Precision};
-use trainer::flight_meta::{write_trajectory, FlightMeta};
+use trainer::flight::eval::{fly_with, read_policy, EvalError, Precision};
+use trainer::flight::meta::{write_trajectory, FlightMeta};
 
 /// Fly a policy with the flight controller in the loop, or upload one to it.
 #[derive(Debug, Args)]
@@ -369,7 +369,7 @@ fn fly_once(
     start: Option<&glider_core::State<f64>>,
     xi: [f64; 6],
     a: &FlyArgs,
-) -> Result<(trainer::eval::Flight, RoundTrip)> {
+) -> Result<(trainer::flight::eval::Flight, RoundTrip)> {
     let mut times = Vec::new();
     let (mut held, mut fail_safe) = (0, 0);
     let mut link_error = None;
@@ -398,7 +398,7 @@ fn fly_once(
     };
     let flight = match start {
         None => fly_with(&mut pilot, md, a.x0, a.theta0, a.precision),
-        Some(st) => trainer::eval::fly_with_from(&mut pilot, md, st, xi, a.precision),
+        Some(st) => trainer::flight::eval::fly_with_from(&mut pilot, md, st, xi, a.precision),
     };
     if let Some(e) = link_error {
         return Err(e);
@@ -447,7 +447,7 @@ fn fly(a: FlyArgs) -> Result<()> {
     // before the link is opened.
     if let Some(out) = &a.out {
         trainer::fsio::check_output(out)?;
-        trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(out))?;
+        trainer::fsio::check_output(&trainer::flight::meta::sidecar_path(out))?;
     }
     if let Some(out) = &a.flights_out {
         trainer::fsio::check_output(out)?;
@@ -506,7 +506,7 @@ fn fly(a: FlyArgs) -> Result<()> {
         ));
         let s0 = start.unwrap_or(glider_core::State {
             x: a.x0,
-            theta: trainer::eval::reduce_theta0(a.theta0),
+            theta: trainer::flight::trajectory::reduce_theta0(a.theta0),
             ..glider_core::State::default()
         });
         rows.push(FlightRow {
@@ -561,7 +561,7 @@ fn fly(a: FlyArgs) -> Result<()> {
         let meta = FlightMeta::of_policy(&md, a.precision, "glider hil fly", &a.policy);
         write_trajectory(out, &f.rows, &meta)?;
         trainer::fsio::wrote(out);
-        trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(out));
+        trainer::fsio::wrote(&trainer::flight::meta::sidecar_path(out));
     }
     let mut stdout = std::io::stdout();
     if n > 1 && !a.json {

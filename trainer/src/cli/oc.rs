@@ -105,9 +105,9 @@ mod with_ipopt {
     use serde::Serialize;
     use std::io::Write as _;
     use std::path::Path;
-    use trainer::eval::{fly, read_policy, Flight, Precision};
+    use trainer::flight::eval::{fly, read_policy, Flight, Precision};
+    use trainer::flight::simulate::{simulate, write_csv, Schedule, SimSpec};
     use trainer::oc::plot::{compare_svg, Curve};
-    use trainer::simulate::{simulate, write_csv, Schedule, SimSpec};
 
     /// The open-loop replay of the torques from the start (`glider simulate --torques`).
     #[derive(Serialize)]

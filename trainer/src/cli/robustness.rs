@@ -6,7 +6,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use trainer::eval::{read_policy, Precision};
+use trainer::flight::eval::{read_policy, Precision};
 use trainer::robustness::{
     figures, paper_starts, report, run, Condition, StartSet, Study, StudyResult,
 };

@@ -4,8 +4,8 @@ use clap::{Args, ValueEnum};
 use glider_core::{Objective, State, TaskConfig};
 use std::io::Write as _;
 use std::path::PathBuf;
-use trainer::flight_meta::{write_trajectory, FlightMeta, COLUMNS};
-use trainer::simulate::{simulate_from, summary, Schedule, SimSpec};
+use trainer::flight::meta::{write_trajectory, FlightMeta, COLUMNS};
+use trainer::flight::simulate::{simulate_from, summary, Schedule, SimSpec};
 
 /// Floating-point precision of a simulation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -61,7 +61,7 @@ pub struct SimulateArgs {
 /// Runs `glider simulate`.
 pub fn run(a: SimulateArgs) -> Result<()> {
     trainer::fsio::check_output(&a.out)?;
-    trainer::fsio::check_output(&trainer::flight_meta::sidecar_path(&a.out))?;
+    trainer::fsio::check_output(&trainer::flight::meta::sidecar_path(&a.out))?;
     if let Some(t) = a.torque {
         if t.is_finite() && !(-1.0..=1.0).contains(&t) {
             bail!("--torque must be in [-1, 1] (the controller's τ = tanh a), got {t}");
@@ -99,7 +99,11 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     let start = match a.start.as_deref() {
         // θ0 reduced as `glider eval` reduces it (a huge θ0 would freeze
         // θ in f32: θ + Δθ = θ).
-        None => State::at_rest(a.x0, 0.0, trainer::eval::reduce_theta0(a.theta0)),
+        None => State::at_rest(
+            a.x0,
+            0.0,
+            trainer::flight::trajectory::reduce_theta0(a.theta0),
+        ),
         Some(&[x, y, theta, u, v, w]) => State {
             x,
             y,
@@ -127,7 +131,7 @@ pub fn run(a: SimulateArgs) -> Result<()> {
     };
     write_trajectory(&a.out, &rows, &meta)?;
     trainer::fsio::wrote(&a.out);
-    trainer::fsio::wrote(&trainer::flight_meta::sidecar_path(&a.out));
+    trainer::fsio::wrote(&trainer::flight::meta::sidecar_path(&a.out));
     writeln!(
         std::io::stdout(),
         "{}",

@@ -378,8 +378,13 @@ fn collect(a: CollectArgs) -> Result<()> {
 fn pattern_cmd(a: PatternArgs) -> Result<()> {
     let mut out = std::io::stdout();
     for p in &a.policies {
-        let bytes = trainer::eval::read_policy(p)?;
-        let f = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64)?;
+        let bytes = trainer::flight::eval::read_policy(p)?;
+        let f = trainer::flight::eval::fly(
+            bytes.as_bytes(),
+            0.0,
+            0.0,
+            trainer::flight::eval::Precision::F64,
+        )?;
         let v = pattern::classify(&f.rows);
         if a.json {
             writeln!(

@@ -195,7 +195,7 @@ impl EvalRow {
     pub fn of(
         s: &crate::common::EpisodeSummary,
         wall_s: f64,
-        f: &crate::eval::Flight,
+        f: &crate::flight::eval::Flight,
         val: &crate::validation::ValidationSummary,
     ) -> Self {
         Self {

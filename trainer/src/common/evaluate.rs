@@ -12,7 +12,7 @@
 use crate::common::net::Mlp;
 use crate::common::standardize::Standardizer;
 use crate::common::{AlgoConfig, Algorithm};
-use crate::eval::{fly_with, EvalError, Flight, Precision};
+use crate::flight::eval::{fly_with, EvalError, Flight, Precision};
 use policy_runtime::{
     encode, forward_dyn, Activation, AlignedBytes, Arch, Evaluation, Metadata, PolicySpec,
     StateError,

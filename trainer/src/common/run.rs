@@ -9,7 +9,7 @@ use crate::common::checkpoint::{parse_run_id, RunMark};
 use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
-use crate::eval::{EvalError, Flight, Precision};
+use crate::flight::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_output, read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::validation::{
     best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,

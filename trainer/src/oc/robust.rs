@@ -77,7 +77,7 @@ pub fn fly_policy(bytes: &[u8], factors: [f64; 6]) -> Option<Landing> {
         bytes,
         origin_start(),
         factors,
-        crate::eval::Precision::F64,
+        crate::flight::eval::Precision::F64,
     )
     .ok()?;
     let outcome = [

@@ -2,7 +2,7 @@
 //! from it: snapshots, the vertex tracks, passive branches, the u–v window.
 
 use super::{read_columns, PlotError};
-use crate::simulate::{simulate_from, Schedule, SimSpec};
+use crate::flight::simulate::{simulate_from, Schedule, SimSpec};
 use glider_core::{rk4_step, Params, State};
 use std::ops::Range;
 use std::path::Path;

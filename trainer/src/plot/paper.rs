@@ -11,7 +11,7 @@ use super::colour::{diverging, torque_limit};
 use super::flight::{self, Body, Trajectory};
 use super::render::{msg, render, Figure, Format};
 use super::{range, PlotError};
-use crate::flight_meta;
+use crate::flight::meta;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::ops::Range;
@@ -65,8 +65,8 @@ pub fn resolve_body(
     rho: Option<f64>,
     substeps: Option<u32>,
 ) -> Result<Body, PlotError> {
-    let meta = flight_meta::read(csv)?;
-    let side = flight_meta::sidecar_path(csv);
+    let meta = meta::read(csv)?;
+    let side = meta::sidecar_path(csv);
     let missing = |what: &str, flag: &str| {
         PlotError::Setting(format!(
             "the body's {what} is unknown: {} has no sidecar {} (written by `glider simulate --out` \

@@ -3,7 +3,7 @@
 //! body whose closure Ψ is scaled.
 
 use super::{flight_rng, Condition, RobustnessError};
-use crate::eval::{EvalError, Precision};
+use crate::flight::eval::{EvalError, Precision};
 use glider_core::{
     wrap_angle, Closure, Episode, Objective, Outcome, Params, Real, State, TaskConfig, N_FEATURES,
 };
@@ -91,7 +91,7 @@ impl<'a> Pilot<'a> {
     }
 
     /// One flight. At σ = 0 with no disturbance it is the same sequence of
-    /// operations as [`crate::eval::fly`] (tested bit for bit).
+    /// operations as [`crate::flight::eval::fly`] (tested bit for bit).
     fn fly_r<R: Real>(
         &self,
         cond: &Condition,

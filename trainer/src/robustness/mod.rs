@@ -7,7 +7,7 @@
 //! Every flight has its own random stream, derived from the seed, the
 //! condition's index and the flight's index, so the flights are the same
 //! for any thread count. A flight at σ = 0 without disturbances is exactly
-//! the flight of `glider eval` ([`crate::eval::fly`]) from the same start.
+//! the flight of `glider eval` ([`crate::flight::eval::fly`]) from the same start.
 //!
 //! Pieces: [`Condition`] (what is perturbed), [`StartSet`] (where flights
 //! start), [`run`] (all flights, in parallel), [`report`] (the summary
@@ -20,7 +20,7 @@ pub mod report;
 use flight::Pilot;
 pub use flight::{fly_perturbed, FlightRecord, Path2};
 
-use crate::eval::{EvalError, Precision};
+use crate::flight::eval::{EvalError, Precision};
 use glider_core::{height_above_ground, training_start, State};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

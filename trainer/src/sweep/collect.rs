@@ -6,7 +6,7 @@ use super::cell::{state, CellState};
 use super::pattern::{classify, Pattern, Verdict};
 use super::plan::{Objective, Plan};
 use super::SweepError;
-use crate::eval::{fly, read_policy, Precision};
+use crate::flight::eval::{fly, read_policy, Precision};
 use crate::fsio::{read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::robustness::report::{TOL_THETA_DEG, TOL_X};
 use crate::robustness::{Condition, StartSet, Study};
@@ -128,7 +128,7 @@ fn fly_cell(
     let v = classify(&f.rows);
     let run = path.parent().unwrap_or(dir);
     let csv = run.join("flight.csv");
-    crate::simulate::write_csv(
+    crate::flight::simulate::write_csv(
         &csv,
         crate::plot::flight::COLUMNS.join(",").as_str(),
         &f.rows,

@@ -203,7 +203,7 @@ pub struct Verdict {
 }
 
 /// Classifies a flight from its rows `t,x,y,theta,u,v,w,tau` (as
-/// [`crate::eval::Flight::rows`]).
+/// [`crate::flight::eval::Flight::rows`]).
 pub fn classify(rows: &[Vec<f64>]) -> Verdict {
     let w = window(rows);
     let features = features(w);

@@ -5,7 +5,7 @@
 use super::RunError;
 use crate::common::evaluate::{metadata, ActorNet};
 use crate::common::Algorithm;
-use crate::eval::{EvalError, Flight, Precision};
+use crate::flight::eval::{EvalError, Flight, Precision};
 use crate::robustness::report::{summarise, ConditionSummary};
 use crate::validation::{fly_set_with, ValidationStart, ValidationSummary, TEST_SEED};
 use policy_runtime::Metadata;
@@ -68,7 +68,7 @@ pub fn fly_origin(
     precision: Precision,
 ) -> Result<Flight, EvalError> {
     let mut n = net.clone();
-    crate::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
+    crate::flight::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
 }
 
 /// The summary of `net`'s flights from the starts of `set` (the

@@ -1,5 +1,6 @@
 //! Open-loop simulation: fly a given torque schedule and record the trajectory.
 
+use super::trajectory::{reduce_theta0, row, Row};
 use glider_core::{Episode, Objective, Outcome, Params, Real, State, TaskConfig};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -115,9 +116,6 @@ pub struct SimSpec {
     pub unbounded: bool,
 }
 
-/// One CSV row: `t,x,y,theta,u,v,w,tau` (all as f64).
-pub type Row = [f64; 8];
-
 /// The recorded flight.
 #[derive(Clone, Debug)]
 pub struct SimResult {
@@ -134,27 +132,13 @@ pub struct SimResult {
     pub energy: f64,
 }
 
-/// The CSV row of state `s` at time `t` with torque `tau` (every value as f64).
-pub fn row<R: Real>(t: R, s: &State<R>, tau: f64) -> Row {
-    [
-        t.to_f64(),
-        s.x.to_f64(),
-        s.y.to_f64(),
-        s.theta.to_f64(),
-        s.u.to_f64(),
-        s.v.to_f64(),
-        s.w.to_f64(),
-        tau,
-    ]
-}
-
 /// Flies `spec` at precision `R` from rest at (`spec.x0`, 0) with angle `spec.theta0`.
 ///
 /// # Errors
 /// Invalid parameters or start state.
 pub fn simulate<R: Real>(spec: &SimSpec) -> Result<SimResult, SimulateError> {
     // θ0 beyond ±2π is reduced (f32 cannot turn a huge angle).
-    let theta0 = crate::eval::reduce_theta0(spec.theta0);
+    let theta0 = reduce_theta0(spec.theta0);
     let start = State::at_rest(spec.x0, 0.0, theta0);
     simulate_from::<R>(spec, &start)
 }

@@ -40,7 +40,7 @@ impl FlightMeta {
     /// (metadata `md`) on a body of `precision`, written by `writer`.
     pub fn of_policy(
         md: &policy_runtime::Metadata,
-        precision: crate::eval::Precision,
+        precision: crate::flight::eval::Precision,
         writer: &str,
         policy: &Path,
     ) -> Self {
@@ -72,7 +72,7 @@ pub enum MetaError {
     },
     /// The trajectory CSV itself could not be written.
     #[error(transparent)]
-    Csv(#[from] crate::simulate::SimulateError),
+    Csv(#[from] crate::flight::simulate::SimulateError),
     /// An output that may not or cannot be written.
     #[error(transparent)]
     Output(#[from] crate::fsio::OutputError),
@@ -136,7 +136,7 @@ pub fn write_trajectory(csv: &Path, rows: &[Vec<f64>], meta: &FlightMeta) -> Res
     // Both outputs are checked before either is written.
     crate::fsio::check_output(csv)?;
     crate::fsio::check_output(&sidecar_path(csv))?;
-    crate::simulate::write_csv(csv, &meta.columns, rows)?;
+    crate::flight::simulate::write_csv(csv, &meta.columns, rows)?;
     if let Err(e) = write(csv, meta) {
         let _ = std::fs::remove_file(csv);
         return Err(e);

@@ -4,7 +4,7 @@
 //! file's metadata ([`fly_with`]; training evaluates its actor with it,
 //! `crate::common::evaluate`).
 
-use crate::simulate::row;
+use super::trajectory::{reduce_theta0, row};
 use glider_core::{
     wrap_angle, Closure, Episode, Objective, Outcome, Params, Real, State, TaskConfig,
 };
@@ -52,23 +52,6 @@ pub enum EvalError {
     /// A start the task cannot fly from.
     #[error("{0}")]
     Start(String),
-}
-
-/// θ0 reduced into [−π, π] if it lies outside [−2π, 2π] (inside, it is kept
-/// bit for bit): in f32, θ stops changing for |θ0| ≳ 10⁴, where the
-/// increments of a control interval fall below half an ulp.
-pub fn reduce_theta0(theta0: f64) -> f64 {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    if theta0.abs() <= two_pi {
-        theta0
-    } else {
-        let r = theta0.rem_euclid(two_pi);
-        if r > std::f64::consts::PI {
-            r - two_pi
-        } else {
-            r
-        }
-    }
 }
 
 /// Precision of the simulated body in an evaluation (the policy is f32).
