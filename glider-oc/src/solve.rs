@@ -342,6 +342,7 @@ fn solve_one(
     let mut rb = reference(&a, &sa.x);
     let mut full = ((ta / dt - 1e-9).ceil() as usize).saturating_sub(1);
     let mut best: Option<(Shooting, ipopt::Solution)> = None;
+    let mut dip: Option<f64> = None;
     let mut iterations = 0;
     for _ in 0..4 {
         let upper = dt.min(t_hi - full as f64 * dt);
@@ -367,7 +368,14 @@ fn solve_one(
         rb = reference(&b, &sb.x);
         let at_upper = h > upper - 1e-6 && upper >= dt;
         let at_lower = h < 1e-5 && full > 0;
-        if best
+        // The ground is constrained at the nodes and midpoints only: a
+        // flight that dips under it between them would touch down early in
+        // the simulator, so it is no solution. The best of the valid
+        // solves is kept (a later move of N may find a worse one).
+        let (_, clearance) = super::flight_rows(&b, &sb.x, 1);
+        if clearance < -GROUND_TOL {
+            dip = Some(-clearance);
+        } else if best
             .as_ref()
             .map_or(true, |(_, bx)| sb.objective < bx.objective)
         {
@@ -381,17 +389,16 @@ fn solve_one(
             break;
         }
     }
-    let (b, sb) = best.ok_or_else(|| format!("N={turns} {tag}: fixed grid did not converge"))?;
-    // The ground is constrained at the nodes and midpoints only: a flight
-    // that dips under it between them would touch down early in the
-    // simulator, so it is no solution.
-    let (_, clearance) = super::flight_rows(&b, &sb.x, 1);
-    if clearance < -GROUND_TOL {
-        return Err(format!(
-            "N={turns} {tag}: the flight passes {:.1e} under the ground between the constrained points",
-            -clearance
-        ));
-    }
+    let (b, sb) = match (best, dip) {
+        (Some(best), _) => best,
+        (None, Some(depth)) => {
+            return Err(format!(
+                "N={turns} {tag}: the flight passes {depth:.1e} under the ground between the \
+                 constrained points"
+            ))
+        }
+        (None, None) => return Err(format!("N={turns} {tag}: fixed grid did not converge")),
+    };
     Ok(OcSolution {
         max_defect: b.max_defect(&sb.x),
         t: b.total_time(&sb.x),

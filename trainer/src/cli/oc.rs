@@ -313,6 +313,19 @@ mod with_ipopt {
             solves: log,
             policy,
         };
+        // A better solution of the same problem already in DIR (an earlier
+        // run, another guess) is never replaced by a worse one.
+        if let Some(old) = super::better_earlier(&a.out, &serde_json::to_value(&summary)?) {
+            println!(
+                "oc: {} already holds a better solution of the same problem: {old}; this run \
+                 found T = {:.4}, E = {:.4} (N = {}): kept the earlier one",
+                a.out.display(),
+                summary.t,
+                summary.e,
+                summary.turns
+            );
+            return Ok(());
+        }
         // Everything is computed: only now touch the output directory.
         std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
         let mut text = String::new();
@@ -459,5 +472,89 @@ mod with_ipopt {
             writeln!(out, "{l}")?;
         }
         Ok(())
+    }
+}
+
+/// The earlier solution in `dir` (its `summary.json`) if it solves the same
+/// problem as `new` (a summary as JSON: objective, body, T bound, grid,
+/// substeps), converged, has its torques and trajectory beside it, and has
+/// a strictly lower objective (T for time, E for energy); in words.
+#[cfg_attr(not(feature = "oc"), allow(dead_code))]
+fn better_earlier(dir: &std::path::Path, new: &serde_json::Value) -> Option<String> {
+    let text = trainer::fsio::read_text(&dir.join("summary.json"), trainer::fsio::MAX_CONFIG_BYTES)
+        .ok()?;
+    let old: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let same = ["objective", "beta", "rho", "interval", "substeps", "t_max"]
+        .iter()
+        .all(|k| old.get(k) == new.get(k));
+    let solved = matches!(
+        old.get("status")?.as_str()?,
+        "Solve_Succeeded" | "Solved_To_Acceptable_Level"
+    );
+    let key = if new.get("objective")?.as_str()? == "time" {
+        "T"
+    } else {
+        "E"
+    };
+    let (was, now) = (old.get(key)?.as_f64()?, new.get(key)?.as_f64()?);
+    let files = dir.join("torques.txt").is_file()
+        && (dir.join("trajectory.csv").is_file() || dir.join("trajectory.csv.gz").is_file());
+    (same && solved && files && was < now).then(|| {
+        format!(
+            "{key} = {was:.4} (N = {})",
+            old.get("turns")
+                .and_then(serde_json::Value::as_i64)
+                .unwrap_or(-1)
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::better_earlier;
+    use serde_json::json;
+
+    #[test]
+    fn a_better_earlier_solution_of_the_same_problem_is_kept() {
+        let dir = std::env::temp_dir().join(format!("glider-oc-keep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let summary = |t: f64, status: &str, rho: f64| {
+            json!({"objective": "time", "beta": 0.1, "rho": rho, "interval": 0.5,
+                   "substeps": 100, "t_max": null, "T": t, "E": 99.0, "turns": 9,
+                   "status": status})
+        };
+        std::fs::write(
+            dir.join("summary.json"),
+            summary(114.85, "Solve_Succeeded", 200.0).to_string(),
+        )
+        .unwrap();
+        // Without its torques and trajectory the earlier one is not kept.
+        assert_eq!(
+            better_earlier(&dir, &summary(114.99, "Solve_Succeeded", 200.0)),
+            None
+        );
+        std::fs::write(dir.join("torques.txt"), "0.1\n").unwrap();
+        std::fs::write(dir.join("trajectory.csv.gz"), "").unwrap();
+        let kept = better_earlier(&dir, &summary(114.99, "Solve_Succeeded", 200.0));
+        assert_eq!(kept.as_deref(), Some("T = 114.8500 (N = 9)"));
+        // A better new one, another body, or an earlier failure: replaced.
+        assert_eq!(
+            better_earlier(&dir, &summary(114.80, "Solve_Succeeded", 200.0)),
+            None
+        );
+        assert_eq!(
+            better_earlier(&dir, &summary(114.99, "Solve_Succeeded", 100.0)),
+            None
+        );
+        std::fs::write(
+            dir.join("summary.json"),
+            summary(114.85, "Maximum_Iterations_Exceeded", 200.0).to_string(),
+        )
+        .unwrap();
+        assert_eq!(
+            better_earlier(&dir, &summary(114.99, "Solve_Succeeded", 200.0)),
+            None
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
