@@ -48,6 +48,7 @@ use trainer::common::evaluate::{actor_spec, encode_spec};
 use trainer::common::net::{Mlp, Tape};
 use trainer::common::standardize::Standardizer;
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 use trainer::eval::{fly, Precision};
 
 /// States per network: 10⁵ in release (CI), fewer in a debug build.
@@ -198,8 +199,11 @@ fn states() -> &'static States {
 /// slightly perturbed standardisation.
 fn random_racer(hidden: &[usize], seed: u64, output_scale: f32) -> Racer {
     let cfg = Config {
-        hidden: hidden.to_vec(),
-        seed,
+        shared: Shared {
+            hidden: hidden.to_vec(),
+            seed,
+            ..Shared::default()
+        },
         output_init_scale: output_scale,
         ..Config::default()
     };

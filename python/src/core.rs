@@ -117,11 +117,14 @@ impl Settings {
             )));
         }
         let cfg = racer::Config {
-            objective,
-            body_beta: beta,
-            body_rho: rho,
-            substeps,
-            randomize_model,
+            shared: trainer::common::Shared {
+                objective,
+                body_beta: beta,
+                body_rho: rho,
+                substeps,
+                randomize_model,
+                ..trainer::common::Shared::default()
+            },
             ..racer::Config::default()
         };
         if let Start::State(s) = default_start {
@@ -144,13 +147,11 @@ impl Settings {
     /// nominal body, or with σ > 0 the body `glider train --randomize-model σ
     /// --seed SEED` flies in its episode `episode` (0-based).
     fn body(&self, seed: u64, episode: u64) -> Result<Params<f64>, CoreError> {
-        if self.cfg.randomize_model == 0.0 {
+        if self.cfg.shared.randomize_model == 0.0 {
             return Ok(self.nominal);
         }
-        let cfg = racer::Config {
-            seed,
-            ..self.cfg.clone()
-        };
+        let mut cfg = self.cfg.clone();
+        cfg.shared.seed = seed;
         trainer::randomize::episode_body(&cfg, episode)
             .map_err(|e| CoreError::Setting(e.to_string()))
     }

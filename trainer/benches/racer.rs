@@ -11,6 +11,7 @@
 use std::time::Instant;
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 fn sgemm_peak(n: usize, reps: usize) -> f64 {
     let a = vec![1.0f32; n * n];
@@ -52,8 +53,11 @@ fn main() {
     );
     for (hidden, threads) in [(64usize, 1usize), (64, 2), (128, 1), (128, 2)] {
         let cfg = Config {
-            threads,
-            hidden: vec![hidden; 3],
+            shared: Shared {
+                threads,
+                hidden: vec![hidden; 3],
+                ..Shared::default()
+            },
             ..Config::default()
         };
         let macs = cfg

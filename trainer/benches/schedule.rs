@@ -13,6 +13,7 @@
 use std::time::Instant;
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 /// Best-of-3 (env steps/s, grad steps/s) of `steps` environment steps from `base`.
 fn rate(base: &Racer, lockstep: bool, threads: usize, split: f64, steps: u64) -> (f64, f64) {
@@ -20,7 +21,7 @@ fn rate(base: &Racer, lockstep: bool, threads: usize, split: f64, steps: u64) ->
     for _ in 0..3 {
         let mut r = base.clone();
         r.cfg.lockstep = lockstep;
-        r.cfg.threads = threads;
+        r.cfg.shared.threads = threads;
         r.cfg.lockstep_split = split;
         // One episode to start the pool and size the buffers.
         r.run_episode().expect("episode");
@@ -49,8 +50,11 @@ fn main() {
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     let mut base = Racer::new(Config {
-        threads: 1,
-        validation_starts: 0,
+        shared: Shared {
+            threads: 1,
+            validation_starts: 0,
+            ..Shared::default()
+        },
         ..Config::default()
     })
     .expect("config");

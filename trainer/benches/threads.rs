@@ -9,6 +9,7 @@
 //! figures are wall-clock.
 use trainer::algos::racer::{gradient_rates, Config};
 use trainer::common::run::pick_threads;
+use trainer::common::Shared;
 
 fn main() {
     let max: usize = std::env::args()
@@ -32,7 +33,10 @@ fn main() {
     for hidden in nets {
         for batch in [4usize, 16, 64, 256] {
             let cfg = Config {
-                hidden: hidden.to_vec(),
+                shared: Shared {
+                    hidden: hidden.to_vec(),
+                    ..Shared::default()
+                },
                 batch_size: batch,
                 ..Config::default()
             };

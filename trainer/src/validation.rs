@@ -74,7 +74,7 @@ pub struct ValidationStart {
 /// `validation_seed`, `validation_starts` and `randomize_model` only.
 pub fn validation_set<C: AlgoConfig>(cfg: &C) -> Vec<ValidationStart> {
     let cfg = cfg.shared();
-    starts(&cfg, cfg.validation_starts).0
+    starts(cfg, cfg.validation_starts).0
 }
 
 /// The confirmation set of a run (`validation_confirm` starts): the starts
@@ -82,7 +82,7 @@ pub fn validation_set<C: AlgoConfig>(cfg: &C) -> Vec<ValidationStart> {
 /// from it, and the validation set is the same with or without it.
 pub fn confirmation_set<C: AlgoConfig>(cfg: &C) -> Vec<ValidationStart> {
     let cfg = cfg.shared();
-    let (_, mut rng) = starts(&cfg, cfg.validation_starts);
+    let (_, mut rng) = starts(cfg, cfg.validation_starts);
     (0..cfg.validation_confirm)
         .map(|_| draw(&mut rng, cfg.randomize_model))
         .collect()

@@ -8,29 +8,36 @@ use common::glider;
 use std::path::PathBuf;
 use trainer::algos::{naf, ppo, racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 fn naf_tiny(seed: u64) -> naf::Config {
     naf::Config {
-        seed,
-        hidden: vec![16, 16],
+        shared: Shared {
+            seed,
+            hidden: vec![16, 16],
+            warmup_steps: 1024,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         batch_size: 32,
-        warmup_steps: 1024,
         memory_size: 1 << 15,
-        substeps: 10,
         gamma: 1.0,
-        threads: 1,
         ..naf::Config::default()
     }
 }
 
 fn ppo_tiny(seed: u64) -> ppo::Config {
     ppo::Config {
-        seed,
-        hidden: vec![16, 16],
-        warmup_steps: 1024,
-        substeps: 10,
+        shared: Shared {
+            seed,
+            hidden: vec![16, 16],
+            warmup_steps: 1024,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         gamma: 1.0,
-        threads: 1,
         ..ppo::Config::default()
     }
 }
@@ -124,7 +131,10 @@ fn resume_equals_uninterrupted<A: Algorithm>(cfg: A::Config, half: u64, episodes
 fn naf_resume_equals_uninterrupted() {
     resume_equals_uninterrupted::<naf::Naf>(
         naf::Config {
-            threads: 2,
+            shared: Shared {
+                threads: 2,
+                ..naf_tiny(3).shared
+            },
             ..naf_tiny(3)
         },
         10,
@@ -137,7 +147,10 @@ fn ppo_resume_equals_uninterrupted() {
     // 1024-step warm-up, then a 512-step batch per update: the halves fall
     // mid-batch.
     let cfg = ppo::Config {
-        threads: 2,
+        shared: Shared {
+            threads: 2,
+            ..ppo_tiny(3).shared
+        },
         rollout_steps: 512,
         ..ppo_tiny(3)
     };
@@ -149,12 +162,15 @@ fn a_checkpoint_of_another_algorithm_is_refused() {
     let d = tmp("cross");
     let p = d.join("racer.bin");
     let r = racer::Racer::new(racer::Config {
-        hidden: vec![8],
+        shared: Shared {
+            hidden: vec![8],
+            warmup_steps: 512,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         batch_size: 16,
-        warmup_steps: 512,
         memory_size: Some(4096),
-        substeps: 10,
-        threads: 1,
         ..racer::Config::default()
     })
     .unwrap();

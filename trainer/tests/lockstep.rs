@@ -6,17 +6,21 @@
 use std::path::PathBuf;
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 fn tiny(lockstep: bool, threads: usize) -> Config {
     Config {
-        hidden: vec![16, 16],
+        shared: Shared {
+            hidden: vec![16, 16],
+            warmup_steps: 1024,
+            substeps: 10,
+            threads,
+            validation_starts: 0,
+            ..Shared::default()
+        },
         batch_size: 32,
-        warmup_steps: 1024,
         memory_size: Some(1 << 14),
-        substeps: 10,
-        threads,
         lockstep,
-        validation_starts: 0,
         ..Config::default()
     }
 }
@@ -43,7 +47,7 @@ fn train(cfg: Config, episodes: u64) -> (Racer, Vec<f64>) {
 /// in which runs on 1 and 2 threads may differ).
 fn bytes(mut r: Racer, name: &str) -> Vec<u8> {
     let d = tmp(name);
-    r.cfg.threads = 1;
+    r.cfg.shared.threads = 1;
     r.save(&d.join("c.bin")).unwrap();
     let b = std::fs::read(d.join("c.bin")).unwrap();
     std::fs::remove_dir_all(&d).ok();
@@ -109,7 +113,10 @@ fn lockstep_training_moves_the_landings_toward_the_target() {
     // 100 episodes, seeds 1–10, last block): sequential 83 ± 15, lockstep
     // 87 ± 15 (this seed: 110, 92, 84).
     let cfg = Config {
-        seed: 3,
+        shared: Shared {
+            seed: 3,
+            ..tiny(true, 2).shared
+        },
         gamma: Some(1.0),
         learning_rate: 1e-3,
         memory_size: Some(1 << 15),
@@ -147,7 +154,10 @@ fn lockstep_settings_are_checked() {
         ),
         (
             Config {
-                threads: 4,
+                shared: Shared {
+                    threads: 4,
+                    ..tiny(true, 4).shared
+                },
                 ..tiny(true, 4)
             },
             "1 or 2 threads",

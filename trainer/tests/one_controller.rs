@@ -8,16 +8,20 @@ use policy_runtime::{observation, squash, AlignedBytes, DynController, PolicyVie
 use trainer::algos::racer::{Config, Racer, OUT_M};
 use trainer::common::evaluate::actor_spec;
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 fn tiny() -> Config {
     Config {
-        seed: 11,
-        hidden: vec![16, 16],
+        shared: Shared {
+            seed: 11,
+            hidden: vec![16, 16],
+            warmup_steps: 512,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         batch_size: 32,
-        warmup_steps: 512,
         memory_size: Some(1 << 14),
-        substeps: 10,
-        threads: 1,
         ..Config::default()
     }
 }

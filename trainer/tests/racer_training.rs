@@ -2,17 +2,22 @@
 //! resume-equals-uninterrupted, and the divergence guard.
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 use trainer::common::TrainError;
 
 /// A small, fast configuration (debug builds run the tests).
 fn tiny(seed: u64) -> Config {
     Config {
-        seed,
-        hidden: vec![16, 16],
+        shared: Shared {
+            seed,
+            hidden: vec![16, 16],
+            warmup_steps: 1024,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         batch_size: 32,
-        warmup_steps: 1024,
         memory_size: Some(1 << 15),
-        substeps: 10,
         learning_rate: 1e-3,
         // The reference γ: with it this tiny network moves its landings
         // towards x_G within 300 episodes (with the time task's default
@@ -22,7 +27,6 @@ fn tiny(seed: u64) -> Config {
         // One thread: the split changes the bits, and this seed's
         // 300-episode budget was measured with one (with 2 it moves the
         // landings by only ≈ 12 in that budget).
-        threads: 1,
         ..Config::default()
     }
 }
@@ -53,7 +57,10 @@ fn run(cfg: Config, episodes: u64) -> Racer {
 #[test]
 fn resume_equals_uninterrupted_and_threads_are_deterministic() {
     let cfg = Config {
-        threads: 2,
+        shared: Shared {
+            threads: 2,
+            ..tiny(3).shared
+        },
         ..tiny(3)
     };
     let whole = run(cfg.clone(), 16);
@@ -208,7 +215,10 @@ fn sigma_anneal_caps_sigma_on_its_schedule() {
 #[test]
 fn a_memory_as_long_as_the_warmup_starts_learning_after_it() {
     let cfg = Config {
-        warmup_steps: 1024,
+        shared: Shared {
+            warmup_steps: 1024,
+            ..tiny(5).shared
+        },
         memory_size: Some(1024),
         ..tiny(5)
     };

@@ -7,6 +7,7 @@ use common::glider;
 use std::path::{Path, PathBuf};
 use trainer::algos::racer::{gradient_rates, Config};
 use trainer::common::run::{pick_threads, THREAD_GAIN};
+use trainer::common::Shared;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-threads-{}-{name}", std::process::id()));
@@ -40,7 +41,10 @@ fn the_pick_takes_more_threads_only_where_they_pay() {
 #[test]
 fn the_measurement_covers_the_counts_the_config_allows() {
     let small = Config {
-        hidden: vec![8, 8],
+        shared: Shared {
+            hidden: vec![8, 8],
+            ..Shared::default()
+        },
         batch_size: 16,
         ..Config::default()
     };
@@ -49,8 +53,11 @@ fn the_measurement_covers_the_counts_the_config_allows() {
     assert!(r.iter().all(|v| v.is_finite() && *v > 0.0), "{r:?}");
     // Capped by the batch and by the lockstep schedule's two threads.
     let one = Config {
+        shared: Shared {
+            warmup_steps: 1,
+            ..small.shared.clone()
+        },
         batch_size: 1,
-        warmup_steps: 1,
         ..small.clone()
     };
     assert_eq!(gradient_rates(&one, 4).unwrap().len(), 1);

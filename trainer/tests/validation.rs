@@ -9,6 +9,7 @@ use common::glider;
 use std::path::{Path, PathBuf};
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 use trainer::randomize::episode_factors;
 use trainer::robustness::{train_starts, Condition, StartSet, Study};
 use trainer::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};
@@ -29,18 +30,24 @@ const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory
 #[test]
 fn the_validation_set_is_fixed_drawn_from_training_starts_and_apart_from_the_test_set() {
     let cfg = Config::default();
-    assert_eq!(cfg.validation_starts, 32);
+    assert_eq!(cfg.shared.validation_starts, 32);
     let set = validation_set(&cfg);
     assert_eq!(set.len(), 32);
     // Fixed: a function of the validation seed only, not of the training seed.
     assert_eq!(set, validation_set(&cfg));
     let other_seed = Config {
-        seed: 77,
+        shared: Shared {
+            seed: 77,
+            ..Shared::default()
+        },
         ..Config::default()
     };
     assert_eq!(set, validation_set(&other_seed));
     let other_val = Config {
-        validation_seed: DEFAULT_VALIDATION_SEED + 1,
+        shared: Shared {
+            validation_seed: DEFAULT_VALIDATION_SEED + 1,
+            ..Shared::default()
+        },
         ..Config::default()
     };
     assert_ne!(set, validation_set(&other_val));
@@ -90,12 +97,18 @@ fn the_validation_set_is_fixed_drawn_from_training_starts_and_apart_from_the_tes
     // validation seed.
     for bad in [
         Config {
-            validation_seed: TEST_SEED,
+            shared: Shared {
+                validation_seed: TEST_SEED,
+                ..Shared::default()
+            },
             ..Config::default()
         },
         Config {
-            seed: 9,
-            validation_seed: 9,
+            shared: Shared {
+                seed: 9,
+                validation_seed: 9,
+                ..Shared::default()
+            },
             ..Config::default()
         },
     ] {
@@ -107,7 +120,10 @@ fn the_validation_set_is_fixed_drawn_from_training_starts_and_apart_from_the_tes
 #[test]
 fn randomised_models_depend_on_seed_and_episode_only() {
     let cfg = Config {
-        randomize_model: 0.2,
+        shared: Shared {
+            randomize_model: 0.2,
+            ..Shared::default()
+        },
         ..Config::default()
     };
     let a = episode_factors(&cfg, 17);
@@ -116,7 +132,10 @@ fn randomised_models_depend_on_seed_and_episode_only() {
     assert!(a.iter().all(|&x| x > 0.0 && x != 1.0), "{a:?}");
     // Not a function of the thread count.
     let two = Config {
-        threads: 1,
+        shared: Shared {
+            threads: 1,
+            ..cfg.shared.clone()
+        },
         ..cfg.clone()
     };
     assert_eq!(a, episode_factors(&two, 17));
@@ -139,13 +158,19 @@ fn randomised_models_depend_on_seed_and_episode_only() {
     // The first episode of a randomised run flies another body than the
     // nominal run's, from the same start.
     let mut r0 = Racer::new(Config {
-        substeps: 10,
+        shared: Shared {
+            substeps: 10,
+            ..Shared::default()
+        },
         ..Config::default()
     })
     .unwrap();
     let mut r1 = Racer::new(Config {
-        substeps: 10,
-        randomize_model: 0.2,
+        shared: Shared {
+            substeps: 10,
+            randomize_model: 0.2,
+            ..Shared::default()
+        },
         ..Config::default()
     })
     .unwrap();
@@ -294,12 +319,15 @@ fn bad_sigma_gives_one_error_line_exit_2_and_nothing_on_disk() {
 #[test]
 fn evaluations_are_the_same_on_one_and_two_threads() {
     let mut r = Racer::new(Config {
-        hidden: vec![8, 8],
+        shared: Shared {
+            hidden: vec![8, 8],
+            warmup_steps: 512,
+            substeps: 10,
+            threads: 1,
+            ..Shared::default()
+        },
         batch_size: 16,
-        warmup_steps: 512,
         memory_size: Some(4096),
-        substeps: 10,
-        threads: 1,
         ..Config::default()
     })
     .unwrap();
@@ -329,7 +357,10 @@ fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
     let plain = Config::default();
     assert!(confirmation_set(&plain).is_empty());
     let cfg = Config {
-        validation_confirm: 96,
+        shared: Shared {
+            validation_confirm: 96,
+            ..Shared::default()
+        },
         ..Config::default()
     };
     let (val, conf) = (validation_set(&cfg), confirmation_set(&cfg));
@@ -342,8 +373,11 @@ fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
     }
     // Without a validation set there is nothing to confirm.
     let e = Config {
-        validation_starts: 0,
-        validation_confirm: 8,
+        shared: Shared {
+            validation_starts: 0,
+            validation_confirm: 8,
+            ..Shared::default()
+        },
         ..Config::default()
     }
     .validate()

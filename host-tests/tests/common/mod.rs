@@ -4,14 +4,18 @@ use host_tests::{TEST_MEAN, TEST_SCALE};
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::standardize::Standardizer;
 use trainer::common::Algorithm;
+use trainer::common::Shared;
 
 /// A trainer network of hidden widths `hidden` with the seeded initial
 /// weights of `Racer::new` (output layer at full scale, so the policy
 /// steers) and the test standardisation, ready for the trainer's export.
 pub fn seeded_racer(hidden: &[usize], seed: u64) -> Racer {
     let mut racer = Racer::new(Config {
-        hidden: hidden.to_vec(),
-        seed,
+        shared: Shared {
+            hidden: hidden.to_vec(),
+            seed,
+            ..Shared::default()
+        },
         output_init_scale: 1.0,
         ..Config::default()
     })

@@ -178,7 +178,7 @@ impl Naf {
         let Some(norm) = self.norm.clone() else {
             return Ok(());
         };
-        let threads = self.cfg.threads;
+        let threads = self.cfg.shared.threads;
         if self.workers.len() != threads {
             self.workers = vec![Worker::default(); threads];
         }
@@ -281,7 +281,7 @@ impl Algorithm for Naf {
 
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.shared.seed);
         let net = Mlp::new(
             &cfg.shared().layer_sizes(N_OUTPUTS),
             cfg.output_init_scale,
@@ -347,7 +347,7 @@ impl Algorithm for Naf {
             self.memory.push(ep, self.cfg.memory_size);
             if self.norm.is_none()
                 && self.memory.warmed_up(
-                    self.cfg.warmup_steps,
+                    self.cfg.shared.warmup_steps,
                     self.cfg.memory_size,
                     self.env_steps,
                 )

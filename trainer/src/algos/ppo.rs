@@ -159,7 +159,7 @@ impl Ppo {
         let Some(norm) = self.norm.clone() else {
             return Ok(());
         };
-        let threads = self.cfg.threads;
+        let threads = self.cfg.shared.threads;
         if self.workers.len() != threads {
             self.workers = vec![Worker::default(); threads];
         }
@@ -189,8 +189,12 @@ impl Ppo {
             .sum::<f64>()
             / (k - 1.0).max(1.0);
         let inv_std = 1.0 / (var.sqrt() + 1e-8);
-        let (actor, critic, cfg, threads) =
-            (&self.actor, &self.critic, &self.cfg, self.cfg.threads);
+        let (actor, critic, cfg, threads) = (
+            &self.actor,
+            &self.critic,
+            &self.cfg,
+            self.cfg.shared.threads,
+        );
         let log_std = self.log_std as f64;
         let work = |w_k: usize, w: &mut Worker| {
             let part = &mb[chunk(mb.len(), threads, w_k)];
@@ -300,7 +304,7 @@ impl Algorithm for Ppo {
 
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.shared.seed);
         let sizes = cfg.shared().layer_sizes(1);
         let actor = Mlp::new(&sizes, cfg.output_init_scale, &mut rng);
         let critic = Mlp::new(&sizes, cfg.output_init_scale, &mut rng);
@@ -384,7 +388,7 @@ impl Algorithm for Ppo {
             }
             None => {
                 self.warmup_obs.push(fin);
-                if self.warmup_rewards.len() >= self.cfg.warmup_steps {
+                if self.warmup_rewards.len() >= self.cfg.shared.warmup_steps {
                     self.norm = Some(Standardizer::from_observations(self.warmup_obs.iter()));
                     self.reward_scale =
                         reward_scale(self.warmup_rewards.iter(), self.warmup_rewards.len());

@@ -206,7 +206,7 @@ impl Racer {
     /// file's from the start, and the loaded policy flies the warmup steps.
     pub fn learns(&self) -> bool {
         self.norm.is_some()
-            && self.env_steps >= self.cfg.warmup_steps as u64
+            && self.env_steps >= self.cfg.shared.warmup_steps as u64
             && self.memory.total > 0
     }
 
@@ -235,7 +235,7 @@ impl Racer {
         if self.cfg.lockstep {
             2
         } else {
-            self.cfg.threads
+            self.cfg.shared.threads
         }
     }
 
@@ -265,7 +265,7 @@ impl Racer {
         self.memory.push(st, self.cfg.memory_size());
         if self.norm.is_none()
             && self.memory.warmed_up(
-                self.cfg.warmup_steps,
+                self.cfg.shared.warmup_steps,
                 self.cfg.memory_size(),
                 self.env_steps,
             )
@@ -334,7 +334,7 @@ impl Racer {
         self.sample_batch(&norm);
         let k = self.loss_consts();
         let b = self.cfg.batch_size;
-        let n_threads = self.cfg.threads;
+        let n_threads = self.cfg.shared.threads;
         let pool = if n_threads == 1 || self.cfg.lockstep {
             // The lockstep schedule's two parts, or the whole batch.
             let split = self.cfg.lockstep.then(|| self.lockstep_split_index());
@@ -459,7 +459,7 @@ impl Algorithm for Racer {
 
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.shared.seed);
         let net = Mlp::new(&cfg.layer_sizes(), cfg.output_init_scale, &mut rng);
         let n = net.params.len();
         Ok(Self {

@@ -201,10 +201,10 @@ fn plan(a: PlanArgs) -> Result<()> {
                 .as_ref()
                 .or(common.as_ref())
                 .map_or(&default, |(_, c)| c);
-            if s <= cfg.warmup_steps as u64 {
+            if s <= cfg.shared.warmup_steps as u64 {
                 bail!(
                     "--steps {s} is not more than warmup_steps ({}): training would not start",
-                    cfg.warmup_steps
+                    cfg.shared.warmup_steps
                 );
             }
         }

@@ -196,7 +196,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
 
 fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result<()> {
     let mut cfg = config_from_table::<A>(table, path)?;
-    let mut s = cfg.shared();
+    let s = cfg.shared_mut();
     if let Some(o) = a.objective {
         s.objective = o;
     }
@@ -224,7 +224,6 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     if let Some(k) = a.precision_weight {
         s.precision_weight = Some(k);
     }
-    cfg.set_shared(s);
     let run = Run::<A>::fresh(
         cfg,
         Fresh {

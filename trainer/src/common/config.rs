@@ -20,50 +20,107 @@ pub const MAX_TERMINAL_WEIGHT: f64 = 1e4;
 pub const MAX_COST_WEIGHT: f64 = 1e3;
 
 /// The settings every algorithm has, with the same meaning (task, body,
-/// network, seed, threads, checkpoints): the fields of the same names in
-/// each algorithm's config.
+/// network, seed, threads, checkpoints, validation, reward weights): the
+/// `shared` part of each algorithm's config. In `config.toml` and in
+/// checkpoints its fields stand among the algorithm's own, flat
+/// (`flat_config!`). The defaults are the reference code's
+/// (`docs/reference-settings.md`) unless the field says otherwise;
+/// `docs/racer-config.md` has the measurements behind the departures.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Shared {
     /// Time- or energy-optimal task.
     pub objective: Objective,
-    /// Aspect ratio β of the body.
+    /// Aspect ratio β of the body (0.1).
     pub body_beta: f64,
-    /// Density ratio ρ* of the body.
+    /// Density ratio ρ* of the body (200).
     pub body_rho: f64,
-    /// RK4 substeps per control interval.
+    /// RK4 substeps per control interval (100).
     pub substeps: u32,
     /// Seed of the one random generator of the run.
     pub seed: u64,
-    /// Hidden layer widths (softsign).
+    /// Hidden layer widths, softsign (3 × 64; the reference code's 3 × 128
+    /// costs Racer 2.5× per step and learned no faster per episode). PPO's
+    /// actor and critic both have them.
     pub hidden: Vec<usize>,
-    /// Threads that split each gradient batch.
+    /// Threads that split each gradient batch (PPO: each minibatch) (2; the
+    /// result depends on the count only; 1 reproduces the Racer runs made
+    /// before this default). 0: measured when the run starts
+    /// ([`crate::common::Algorithm::gradient_rates`]) and the count that
+    /// pays picked ([`crate::common::run::pick_threads`]); the run's
+    /// `config.toml` records the count, so a resume or a rerun with it gives
+    /// the same bits.
     pub threads: usize,
-    /// Checkpoint every this many episodes (0: only at the end).
+    /// Checkpoint every this many episodes (200; 0: only at the end).
     pub checkpoint_every: u64,
-    /// Environment steps before the first gradient step.
+    /// Transitions gathered with the initial policy before the first
+    /// gradient step; the standardisation is taken from them (2^13). For a
+    /// replay memory (Racer, NAF) no longer than the warm-up plus an
+    /// episode, the warm-up ends once the run has flown `memory_size` steps.
     pub warmup_steps: usize,
-    /// Starts in the validation set of the evaluations ([`crate::validation`]).
+    /// Starts in the validation set on which every evaluation scores the
+    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]; 32, 0:
+    /// the origin flight alone).
     pub validation_starts: usize,
-    /// Seed of the validation set.
+    /// Seed of the validation set (2,000,003; not the training seed nor
+    /// [`crate::validation::TEST_SEED`]).
     pub validation_seed: u64,
-    /// Starts of the confirmation set, flown for networks perfect on the
-    /// validation set ([`crate::validation`]; 0: none).
+    /// Starts of a second, disjoint set flown only for networks perfect on
+    /// the validation set, whose misses then rank them (0: none;
+    /// [`crate::validation`]).
     pub validation_confirm: usize,
-    /// σ of the per-episode log-normal factors on Ψ ([`crate::randomize`]).
+    /// σ of the log-normal factor on each parameter of Ψ drawn for every
+    /// training episode (`--randomize-model`; [`crate::randomize`]); also the
+    /// validation flights' model (0: the nominal model).
     pub randomize_model: f64,
-    /// Terminal-reward weight K of the training reward (`None`: the paper's,
-    /// 50 time, 20 energy; [`glider_core::Objective::default_k`]).
+    /// Terminal-reward weight K of the training reward, K·(exp(−Δx²) +
+    /// exp(−10Δθ²)) on landing. `None` (default): the paper's (50 time, 20
+    /// energy; [`glider_core::Objective::default_k`]). Only the training
+    /// reward (and the logged return) depend on it: the evaluations' x_T,
+    /// θ_T, T and E, the selection and the figures do not.
     pub terminal_weight: Option<f64>,
-    /// Weight W of the running cost (Δt or τ²Δt) in the training reward
-    /// (`None`: the paper's, 1; [`crate::common::env::Flight::step`]).
+    /// Weight W of the running cost in the training reward: each step's
+    /// reward is progress − W·cost (Δt time, τ²Δt energy) plus the landing
+    /// bonus ([`crate::common::env::Flight::step`]). `None` (default): the
+    /// paper's, 1. Like `terminal_weight`, only the training reward and the
+    /// logged return depend on it.
     pub cost_weight: Option<f64>,
-    /// Weight K_p of the sharper landing bonus of the training reward
-    /// (`None`: none; [`crate::common::env::precision_bonus`]).
+    /// Weight K_p of an extra, sharper landing bonus in the training reward,
+    /// K_p·(exp(−(Δx/w_x)²) + exp(−(Δθ/w_θ)²)) on landing (the angle term
+    /// inside the perch window, as the paper's;
+    /// [`crate::common::env::precision_bonus`]): it pays for the last tenths
+    /// of x and degrees of θ that the paper's broad bonus barely tells apart.
+    /// `None` (default): no such bonus. Like `terminal_weight`, only the
+    /// training reward and the logged return depend on it.
     pub precision_weight: Option<f64>,
-    /// Width of the precision bonus's x term.
+    /// Width w_x of the precision bonus's x term (0.25).
     pub precision_width_x: f64,
-    /// Width of the precision bonus's angle term, in degrees.
+    /// Width w_θ of the precision bonus's angle term, in degrees (2.5).
     pub precision_width_theta: f64,
+}
+
+impl Default for Shared {
+    fn default() -> Self {
+        Self {
+            objective: Objective::Time,
+            body_beta: 0.1,
+            body_rho: 200.0,
+            substeps: glider_core::DEFAULT_SUBSTEPS,
+            seed: 1,
+            hidden: vec![64, 64, 64],
+            threads: 2,
+            checkpoint_every: 200,
+            warmup_steps: 1 << 13,
+            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
+            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            validation_confirm: 0,
+            randomize_model: 0.0,
+            terminal_weight: None,
+            cost_weight: None,
+            precision_weight: None,
+            precision_width_x: 0.25,
+            precision_width_theta: 2.5,
+        }
+    }
 }
 
 impl Shared {
@@ -258,21 +315,156 @@ pub fn in_range(name: &str, v: f64, lo: f64, hi: f64, closed: bool) -> Result<()
     }
 }
 
-/// An algorithm's settings: a flat TOML table (`glider train --config`),
-/// with the [`Shared`] fields among its own.
+/// An algorithm's settings: the [`Shared`] ones and its own, one flat TOML
+/// table (`glider train --config`, the run's `config.toml`) whose field
+/// order `flat_config!` fixes.
 pub trait AlgoConfig:
     Clone + std::fmt::Debug + Default + PartialEq + Serialize + DeserializeOwned
 {
+    /// Outputs of the network the size checks count (Racer: V, l, m).
+    const OUTPUTS: usize;
     /// The shared settings.
-    fn shared(&self) -> Shared;
-    /// Sets the shared settings (the command line's overrides).
-    fn set_shared(&mut self, s: Shared);
+    fn shared(&self) -> &Shared;
+    /// The shared settings, to change (the command line's overrides).
+    fn shared_mut(&mut self) -> &mut Shared;
+    /// The samples of one gradient batch that the threads split (at least
+    /// [`Shared::threads`]).
+    fn batch_size(&self) -> usize;
     /// Writes the objective-dependent defaults into the config, so that the
     /// run directory records what the run uses.
     fn resolve(&mut self) {}
-    /// Refuses settings that make no sense, with a message naming the field.
+    /// Refuses settings of the algorithm's own that make no sense, with a
+    /// message naming the field ([`AlgoConfig::validate`] checks the rest).
+    ///
+    /// # Errors
+    /// [`TrainError::InvalidConfig`].
+    fn validate_own(&self) -> Result<(), TrainError>;
+    /// Refuses settings that make no sense, with a message naming the field:
+    /// the algorithm's own ([`AlgoConfig::validate_own`]), then the shared
+    /// ones ([`Shared::validate`]).
     ///
     /// # Errors
     /// [`TrainError::InvalidConfig`] and the other config errors.
-    fn validate(&self) -> Result<(), TrainError>;
+    fn validate(&self) -> Result<(), TrainError> {
+        self.validate_own()?;
+        self.shared().validate(Self::OUTPUTS, self.batch_size())
+    }
 }
+
+/// `Serialize` and `Deserialize` for an algorithm's config `$Config` (a
+/// struct with a `shared: Shared` field besides its own), flat: the fields
+/// listed, in groups of the shared ones and the config's own, in the order
+/// they are written (`config.toml`, the JSON report) and encoded
+/// (checkpoints: postcard writes a struct as its fields one after another,
+/// so the bytes are those of the flat struct the configs were before
+/// `Shared` was nested). Reading a TOML table takes any subset of the
+/// fields, the rest from `$Config::default()`, and refuses a key that is
+/// not one, naming it. A field left out of the lists, or listed twice, does
+/// not compile.
+///
+/// ```ignore
+/// flat_config!(Config {
+///     shared: [objective, body_beta, body_rho, substeps, seed, hidden],
+///     own: [batch_size, learning_rate],
+///     shared: [warmup_steps, threads, checkpoint_every, /* … */],
+/// });
+/// ```
+macro_rules! flat_config {
+    ($Config:ident { $($side:ident: [$($field:ident),+ $(,)?]),+ $(,)? }) => {
+        impl $Config {
+            /// Every field, in the order of `config.toml` and of checkpoints.
+            pub const FIELDS: &'static [&'static str] = &[$($(stringify!($field)),+),+];
+        }
+
+        impl serde::Serialize for $Config {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                use serde::ser::SerializeStruct;
+                let this = self;
+                $crate::common::config::flat_config!(@complete this [] [] $($side: [$($field),+])+);
+                let mut st = s.serialize_struct(stringify!($Config), Self::FIELDS.len())?;
+                $($(
+                    st.serialize_field(
+                        stringify!($field),
+                        &$crate::common::config::flat_config!(@at $side this $field),
+                    )?;
+                )+)+
+                st.end()
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $Config {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                struct Flat;
+                impl<'de> serde::de::Visitor<'de> for Flat {
+                    type Value = $Config;
+
+                    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                        write!(f, "the fields of {}::{}", module_path!(), stringify!($Config))
+                    }
+
+                    // A checkpoint: every field, in order.
+                    fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                        self,
+                        mut seq: A,
+                    ) -> Result<$Config, A::Error> {
+                        let mut cfg = $Config::default();
+                        let mut i = 0;
+                        $($(
+                            $crate::common::config::flat_config!(@at $side cfg $field) = seq
+                                .next_element()?
+                                .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+                            i += 1;
+                        )+)+
+                        let _ = i;
+                        Ok(cfg)
+                    }
+
+                    // A TOML table (or JSON object): any of the fields, by name.
+                    fn visit_map<A: serde::de::MapAccess<'de>>(
+                        self,
+                        mut map: A,
+                    ) -> Result<$Config, A::Error> {
+                        let mut cfg = $Config::default();
+                        let mut seen: Vec<&'static str> = Vec::new();
+                        while let Some(key) = map.next_key::<String>()? {
+                            let Some(&name) = $Config::FIELDS.iter().find(|&&f| f == key) else {
+                                return Err(serde::de::Error::unknown_field(&key, $Config::FIELDS));
+                            };
+                            if seen.contains(&name) {
+                                return Err(serde::de::Error::duplicate_field(name));
+                            }
+                            seen.push(name);
+                            match name {
+                                $($(
+                                    stringify!($field) => {
+                                        $crate::common::config::flat_config!(@at $side cfg $field) =
+                                            map.next_value()?;
+                                    }
+                                )+)+
+                                _ => unreachable!("{name} is in FIELDS"),
+                            }
+                        }
+                        Ok(cfg)
+                    }
+                }
+                d.deserialize_struct(stringify!($Config), $Config::FIELDS, Flat)
+            }
+        }
+    };
+    // Where a field lives.
+    (@at shared $v:ident $field:ident) => { $v.shared.$field };
+    (@at own $v:ident $field:ident) => { $v.$field };
+    // Destructures the config and its `Shared` with the listed fields and
+    // no `..`: a field left out (or listed twice) is a compile error.
+    (@complete $v:ident [$($own:ident)*] [$($sh:ident)*]) => {
+        let Self { shared: _, $($own: _),* } = $v;
+        let $crate::common::Shared { $($sh: _),* } = &$v.shared;
+    };
+    (@complete $v:ident [$($own:ident)*] [$($sh:ident)*] own: [$($f:ident),+] $($rest:tt)*) => {
+        $crate::common::config::flat_config!(@complete $v [$($own)* $($f)+] [$($sh)*] $($rest)*)
+    };
+    (@complete $v:ident [$($own:ident)*] [$($sh:ident)*] shared: [$($f:ident),+] $($rest:tt)*) => {
+        $crate::common::config::flat_config!(@complete $v [$($own)*] [$($sh)* $($f)+] $($rest)*)
+    };
+}
+pub(crate) use flat_config;

@@ -151,9 +151,12 @@ mod tests {
 
     fn energy(terminal_weight: Option<f64>) -> racer::Config {
         racer::Config {
-            objective: Objective::Energy,
-            substeps: 10,
-            terminal_weight,
+            shared: crate::common::Shared {
+                objective: Objective::Energy,
+                substeps: 10,
+                terminal_weight,
+                ..crate::common::Shared::default()
+            },
             ..racer::Config::default()
         }
     }
@@ -207,7 +210,10 @@ mod tests {
     #[test]
     fn cost_weight_scales_only_the_running_cost() {
         let with = |w: Option<f64>| racer::Config {
-            cost_weight: w,
+            shared: crate::common::Shared {
+                cost_weight: w,
+                ..energy(None).shared
+            },
             ..energy(None)
         };
         let (paper, o) = rewards(&with(None), 5, 0.4);
@@ -232,7 +238,10 @@ mod tests {
     #[test]
     fn precision_weight_adds_a_sharp_bonus_on_the_landing_step_only() {
         let with = |k: Option<f64>| racer::Config {
-            precision_weight: k,
+            shared: crate::common::Shared {
+                precision_weight: k,
+                ..energy(None).shared
+            },
             ..energy(None)
         };
         let (paper, o) = rewards(&with(None), 3, 0.0);
@@ -245,7 +254,10 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         // (A wide x term, so that this far landing is paid a visible bonus.)
         let wide = racer::Config {
-            precision_width_x: 100.0,
+            shared: crate::common::Shared {
+                precision_width_x: 100.0,
+                ..with(Some(30.0)).shared
+            },
             ..with(Some(30.0))
         };
         let (wide_r, _) = rewards(&wide, 3, 0.0);

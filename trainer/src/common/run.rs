@@ -378,7 +378,7 @@ impl<A: Algorithm> Run<A> {
             None
         };
         cfg.validate()?;
-        let s = cfg.shared();
+        let s = cfg.shared().clone();
         let steps = f.steps.unwrap_or(DEFAULT_STEPS);
         if steps <= s.warmup_steps as u64 {
             return Err(RunError::Refused(format!(
@@ -470,10 +470,8 @@ impl<A: Algorithm> Run<A> {
     /// steps/s on 1, 2, … threads (up to the CPUs this process may use) and
     /// writes the count [`pick_threads`] gives into `cfg`.
     fn pick_thread_count(cfg: &mut A::Config) -> Result<ThreadPick, RunError> {
-        let mut s = cfg.shared();
-        s.threads = 1;
         let mut probe = cfg.clone();
-        probe.set_shared(s.clone());
+        probe.shared_mut().threads = 1;
         probe.validate()?;
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
         let rates = A::gradient_rates(&probe, cpus).ok_or_else(|| {
@@ -482,12 +480,12 @@ impl<A: Algorithm> Run<A> {
                 A::NAME
             ))
         })??;
-        s.threads = pick_threads(&rates);
-        cfg.set_shared(s.clone());
+        let threads = pick_threads(&rates);
+        cfg.shared_mut().threads = threads;
         Ok(ThreadPick {
             cpus,
             rates,
-            threads: s.threads,
+            threads,
         })
     }
 
@@ -601,7 +599,7 @@ impl<A: Algorithm> Run<A> {
             Log::<EvalRow>::open(&dir.join("evals.csv"), resumed.as_ref().map(|m| &m.evals))?;
         lock.claim()?;
         let ckpt = dir.join("checkpoint.bin");
-        let shared = algo.config().shared();
+        let shared = algo.config().shared().clone();
         let vset = validation_set(algo.config());
         let cset = confirmation_set(algo.config());
         // The evaluations' flights run on the run's threads (the result does

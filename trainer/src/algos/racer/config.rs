@@ -1,30 +1,19 @@
-//! Racer's settings ([`Config`]): one or two lines per field here; the
-//! measurements behind the defaults that depart from the reference code are
-//! in `docs/racer-config.md`.
+//! Racer's settings ([`Config`]): its own, one or two lines per field
+//! here, beside the shared ones ([`Shared`]); the measurements behind the
+//! defaults that depart from the reference code are in `docs/racer-config.md`.
 
+use crate::common::config::flat_config;
 use crate::common::{in_range, positive, AlgoConfig, Shared, TrainError};
 use glider_core::Objective;
-use serde::{Deserialize, Serialize};
 
 /// Every setting of a Racer run. The defaults are the reference code's
 /// (`docs/reference-settings.md`) unless the field says otherwise;
 /// `docs/racer-config.md` has the measurements behind the departures.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Config {
-    /// Time- or energy-optimal task.
-    pub objective: Objective,
-    /// Aspect ratio β of the body (0.1).
-    pub body_beta: f64,
-    /// Density ratio ρ* of the body (200).
-    pub body_rho: f64,
-    /// RK4 substeps per control interval (100).
-    pub substeps: u32,
-    /// Seed of the one random generator of the run.
-    pub seed: u64,
-    /// Hidden layer widths, softsign (3 × 64; the reference code's 3 × 128
-    /// costs 2.5× per step and learned no faster per episode).
-    pub hidden: Vec<usize>,
+    /// The settings every algorithm shares (task, body, network, seed,
+    /// threads, checkpoints, validation, reward weights).
+    pub shared: Shared,
     /// Multiplier of the output layer's initial weights (0.1).
     pub output_init_scale: f32,
     /// Initial policy std σ (√0.2 ≈ 0.447); σ is learned but stays near
@@ -48,11 +37,6 @@ pub struct Config {
     /// Replay memory size in transitions, oldest episodes first. `None`:
     /// [`Config::default_memory_size`] (2^17 time, 2^19 energy).
     pub memory_size: Option<usize>,
-    /// Transitions gathered with the initial policy before the first
-    /// gradient step; the standardisation is taken from them (2^13). For a
-    /// memory no longer than the warm-up plus an episode, the warm-up ends
-    /// once the run has flown `memory_size` steps.
-    pub warmup_steps: usize,
     /// Gradient steps per environment step (1).
     pub updates_per_step: f64,
     /// Discount γ. `None`: [`Config::default_gamma`] (0.99 time, 1 energy;
@@ -66,15 +50,6 @@ pub struct Config {
     pub refer_d: f64,
     /// ReF-ER η: step of the β update (1e-4, the learning rate).
     pub refer_eta: f64,
-    /// Threads that split each batch (2; the result depends on the count
-    /// only; 1 reproduces the runs made before this default). 0: measured
-    /// when the run starts ([`super::gradient_rates`]) and the count that
-    /// pays picked ([`crate::common::run::pick_threads`]); the run's
-    /// `config.toml` records the count, so a resume or a rerun with it
-    /// gives the same bits.
-    pub threads: usize,
-    /// Checkpoint every this many episodes (0: only at the end).
-    pub checkpoint_every: u64,
     /// σ annealing (not in the reference code): from this environment step
     /// on, σ ≤ max(sigma_final, sigma_anneal_from·2^(−(t − start)/halflife)).
     /// `None` (default): σ is learned freely.
@@ -85,43 +60,6 @@ pub struct Config {
     pub sigma_anneal_halflife: f64,
     /// The lowest σ cap.
     pub sigma_final: f64,
-    /// Starts in the validation set on which every evaluation scores the
-    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]; 32, 0:
-    /// the origin flight alone).
-    pub validation_starts: usize,
-    /// Seed of the validation set (2,000,003; not the training seed nor
-    /// [`crate::validation::TEST_SEED`]).
-    pub validation_seed: u64,
-    /// Starts of a second, disjoint set flown only for networks perfect on
-    /// the validation set, whose misses then rank them (0: none;
-    /// [`crate::validation`]).
-    pub validation_confirm: usize,
-    /// σ of the log-normal factor on each parameter of Ψ drawn for every
-    /// training episode (`--randomize-model`; [`crate::randomize`]); also the
-    /// validation flights' model (0: the nominal model).
-    pub randomize_model: f64,
-    /// Terminal-reward weight K of the training reward, K·(exp(−Δx²) +
-    /// exp(−10Δθ²)) on landing. `None` (default): the paper's (50 time, 20
-    /// energy). Only the training reward (and the logged return) depend on
-    /// it: the evaluations' x_T, θ_T, T and E, the selection and the
-    /// figures do not.
-    pub terminal_weight: Option<f64>,
-    /// Weight W of the running cost in the training reward: each step's
-    /// reward is progress − W·cost (Δt time, τ²Δt energy) plus the landing
-    /// bonus. `None` (default): the paper's, 1. Like `terminal_weight`, only
-    /// the training reward and the logged return depend on it.
-    pub cost_weight: Option<f64>,
-    /// Weight K_p of an extra, sharper landing bonus in the training reward,
-    /// K_p·(exp(−(Δx/w_x)²) + exp(−(Δθ/w_θ)²)) on landing (the angle term
-    /// inside the perch window, as the paper's): it pays for the last tenths
-    /// of x and degrees of θ that the paper's broad bonus barely tells apart.
-    /// `None` (default): no such bonus. Like `terminal_weight`, only the
-    /// training reward and the logged return depend on it.
-    pub precision_weight: Option<f64>,
-    /// Width w_x of the precision bonus's x term (0.25).
-    pub precision_width_x: f64,
-    /// Width w_θ of the precision bonus's angle term, in degrees (2.5).
-    pub precision_width_theta: f64,
     /// Lockstep schedule (false): each environment step runs beside a
     /// gradient step on a second thread, which also refreshes the previous
     /// batch's Retrace targets (so a batch reads targets one step old);
@@ -132,15 +70,28 @@ pub struct Config {
     pub lockstep_split: f64,
 }
 
+// The fields' order in `config.toml` and in checkpoints: that of the
+// flat config before `Shared` was nested (checkpoints keep their bytes).
+flat_config! {
+    Config {
+        shared: [objective, body_beta, body_rho, substeps, seed, hidden],
+        own: [output_init_scale, init_std, batch_size, learning_rate, anneal_rate, adam_beta1,
+              adam_beta2, adam_eps, l2, memory_size],
+        shared: [warmup_steps],
+        own: [updates_per_step, gamma, retrace_lambda, refer_c, refer_d, refer_eta],
+        shared: [threads, checkpoint_every],
+        own: [sigma_anneal_start, sigma_anneal_from, sigma_anneal_halflife, sigma_final],
+        shared: [validation_starts, validation_seed, validation_confirm, randomize_model,
+                 terminal_weight, cost_weight, precision_weight, precision_width_x,
+                 precision_width_theta],
+        own: [lockstep, lockstep_split],
+    }
+}
+
 impl Default for Config {
     fn default() -> Self {
         Self {
-            objective: Objective::Time,
-            body_beta: 0.1,
-            body_rho: 200.0,
-            substeps: glider_core::DEFAULT_SUBSTEPS,
-            seed: 1,
-            hidden: vec![64, 64, 64],
+            shared: Shared::default(),
             output_init_scale: 0.1,
             init_std: 0.2f64.sqrt(),
             batch_size: 256,
@@ -151,28 +102,16 @@ impl Default for Config {
             adam_eps: 1e-7,
             l2: 1e-6,
             memory_size: None,
-            warmup_steps: 1 << 13,
             updates_per_step: 1.0,
             gamma: None,
             retrace_lambda: 1.0,
             refer_c: 1.0,
             refer_d: 0.05,
             refer_eta: 1e-4,
-            threads: 2,
-            checkpoint_every: 200,
             sigma_anneal_start: None,
             sigma_anneal_from: 0.6,
             sigma_anneal_halflife: 2e5,
             sigma_final: 0.1,
-            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
-            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
-            validation_confirm: 0,
-            randomize_model: 0.0,
-            terminal_weight: None,
-            cost_weight: None,
-            precision_weight: None,
-            precision_width_x: 0.25,
-            precision_width_theta: 2.5,
             lockstep: false,
             lockstep_split: 0.75,
         }
@@ -201,13 +140,13 @@ impl Config {
     /// The replay memory size this run uses.
     pub fn memory_size(&self) -> usize {
         self.memory_size
-            .unwrap_or_else(|| Self::default_memory_size(self.objective))
+            .unwrap_or_else(|| Self::default_memory_size(self.shared.objective))
     }
 
     /// The discount γ this run uses.
     pub fn gamma(&self) -> f64 {
         self.gamma
-            .unwrap_or_else(|| Self::default_gamma(self.objective))
+            .unwrap_or_else(|| Self::default_gamma(self.shared.objective))
     }
 
     /// Refuses settings that make no sense ([`AlgoConfig::validate`]).
@@ -223,63 +162,33 @@ impl Config {
     /// # Errors
     /// [`TrainError::Param`] for an invalid β or ρ*.
     pub fn body(&self) -> Result<glider_core::Params<f64>, TrainError> {
-        self.shared().body()
+        self.shared.body()
     }
 
     /// The task ([`Shared::task`]).
     pub fn task(&self) -> glider_core::TaskConfig<f64> {
-        self.shared().task()
+        self.shared.task()
     }
 
     /// Layer widths of the network: 7 features in, (V, l, m) out.
     pub fn layer_sizes(&self) -> Vec<usize> {
-        self.shared().layer_sizes(N_OUTPUTS)
+        self.shared.layer_sizes(N_OUTPUTS)
     }
 }
 
 impl AlgoConfig for Config {
-    fn shared(&self) -> Shared {
-        Shared {
-            objective: self.objective,
-            body_beta: self.body_beta,
-            body_rho: self.body_rho,
-            substeps: self.substeps,
-            seed: self.seed,
-            hidden: self.hidden.clone(),
-            threads: self.threads,
-            checkpoint_every: self.checkpoint_every,
-            warmup_steps: self.warmup_steps,
-            validation_starts: self.validation_starts,
-            validation_seed: self.validation_seed,
-            validation_confirm: self.validation_confirm,
-            randomize_model: self.randomize_model,
-            terminal_weight: self.terminal_weight,
-            cost_weight: self.cost_weight,
-            precision_weight: self.precision_weight,
-            precision_width_x: self.precision_width_x,
-            precision_width_theta: self.precision_width_theta,
-        }
+    const OUTPUTS: usize = N_OUTPUTS;
+
+    fn shared(&self) -> &Shared {
+        &self.shared
     }
 
-    fn set_shared(&mut self, s: Shared) {
-        self.objective = s.objective;
-        self.body_beta = s.body_beta;
-        self.body_rho = s.body_rho;
-        self.substeps = s.substeps;
-        self.seed = s.seed;
-        self.hidden = s.hidden;
-        self.threads = s.threads;
-        self.checkpoint_every = s.checkpoint_every;
-        self.warmup_steps = s.warmup_steps;
-        self.validation_starts = s.validation_starts;
-        self.validation_seed = s.validation_seed;
-        self.validation_confirm = s.validation_confirm;
-        self.randomize_model = s.randomize_model;
-        self.terminal_weight = s.terminal_weight;
-        self.cost_weight = s.cost_weight;
-        self.precision_weight = s.precision_weight;
-        self.precision_width_x = s.precision_width_x;
-        self.precision_width_theta = s.precision_width_theta;
+    fn shared_mut(&mut self) -> &mut Shared {
+        &mut self.shared
+    }
+
+    fn batch_size(&self) -> usize {
+        self.batch_size
     }
 
     fn resolve(&mut self) {
@@ -287,7 +196,7 @@ impl AlgoConfig for Config {
         self.memory_size = Some(self.memory_size());
     }
 
-    fn validate(&self) -> Result<(), TrainError> {
+    fn validate_own(&self) -> Result<(), TrainError> {
         let bad = |m: String| Err(TrainError::InvalidConfig(m));
         positive("learning_rate", self.learning_rate as f64)?;
         positive("init_std", self.init_std)?;
@@ -317,7 +226,6 @@ impl AlgoConfig for Config {
             return bad(format!("gamma must lie in (0, 1], got {}", self.gamma()));
         }
         in_range("retrace_lambda", self.retrace_lambda, 0.0, 1.0, true)?;
-        let shared = self.shared();
         if self.batch_size == 0 {
             return bad("batch_size must be at least 1".into());
         }
@@ -339,10 +247,10 @@ impl AlgoConfig for Config {
                     self.updates_per_step
                 ));
             }
-            if self.threads > 2 {
+            if self.shared.threads > 2 {
                 return bad(format!(
                     "the lockstep schedule runs on 1 or 2 threads, got threads = {}",
-                    self.threads
+                    self.shared.threads
                 ));
             }
         }
@@ -359,13 +267,13 @@ impl AlgoConfig for Config {
                 self.batch_size
             ));
         }
-        if self.warmup_steps < self.batch_size || self.warmup_steps > memory {
+        if self.shared.warmup_steps < self.batch_size || self.shared.warmup_steps > memory {
             return bad(format!(
                 "warmup_steps ({}) must lie between batch_size ({}) and memory_size ({memory})",
-                self.warmup_steps, self.batch_size
+                self.shared.warmup_steps, self.batch_size
             ));
         }
-        shared.validate(N_OUTPUTS, self.batch_size)
+        Ok(())
     }
 }
 
@@ -388,7 +296,10 @@ mod tests {
         assert_eq!(time.gamma(), 0.99);
         assert_eq!(time.memory_size(), 1 << 17);
         let energy = Config {
-            objective: Objective::Energy,
+            shared: Shared {
+                objective: Objective::Energy,
+                ..Shared::default()
+            },
             ..Config::default()
         };
         assert_eq!(energy.gamma(), 1.0);
@@ -403,10 +314,13 @@ mod tests {
         // The objective's memory bounds the batch: 2^18 samples fit the
         // energy task's memory, not the time task's.
         let big = |objective| Config {
-            objective,
+            shared: Shared {
+                objective,
+                warmup_steps: 1 << 18,
+                threads: 1,
+                ..Shared::default()
+            },
             batch_size: 1 << 18,
-            warmup_steps: 1 << 18,
-            threads: 1,
             ..Config::default()
         };
         assert!(big(Objective::Energy).validate().is_ok());
@@ -428,15 +342,24 @@ mod tests {
                 ..ok.clone()
             },
             Config {
-                hidden: vec![],
+                shared: Shared {
+                    hidden: vec![],
+                    ..ok.shared.clone()
+                },
                 ..ok.clone()
             },
             Config {
-                threads: 0,
+                shared: Shared {
+                    threads: 0,
+                    ..ok.shared.clone()
+                },
                 ..ok.clone()
             },
             Config {
-                body_rho: -1.0,
+                shared: Shared {
+                    body_rho: -1.0,
+                    ..ok.shared.clone()
+                },
                 ..ok.clone()
             },
             Config {

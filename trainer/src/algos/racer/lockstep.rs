@@ -51,7 +51,7 @@ impl Racer {
         let mut st = StoredEpisode::empty();
         let mut pending: Vec<(usize, usize)> = Vec::new();
         self.ensure_workers();
-        let pool = if self.cfg.threads > 1 {
+        let pool = if self.cfg.shared.threads > 1 {
             Some(self.pool(2)?)
         } else {
             None
