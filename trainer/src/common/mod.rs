@@ -116,7 +116,9 @@ pub trait Algorithm: Sized + Serialize + DeserializeOwned {
     const NAME: &'static str;
     /// Its settings.
     type Config: AlgoConfig;
-    /// A fresh run.
+    /// A fresh run. It refuses an invalid config
+    /// ([`AlgoConfig::validate`]): the one check of a fresh run's config
+    /// ([`run::Run::fresh`] relies on it).
     ///
     /// # Errors
     /// An invalid config.

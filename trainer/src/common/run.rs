@@ -377,8 +377,9 @@ impl<A: Algorithm> Run<A> {
         } else {
             None
         };
-        cfg.validate()?;
-        let s = cfg.shared().clone();
+        // A::new checks the config: the one check of it (nothing is written yet).
+        let mut algo = A::new(cfg)?;
+        let s = algo.config().shared();
         let steps = f.steps.unwrap_or(DEFAULT_STEPS);
         if steps <= s.warmup_steps as u64 {
             return Err(RunError::Refused(format!(
@@ -386,7 +387,7 @@ impl<A: Algorithm> Run<A> {
                 s.warmup_steps
             )));
         }
-        let out = f.out.unwrap_or_else(|| default_out(A::NAME, &cfg));
+        let out = f.out.unwrap_or_else(|| default_out(A::NAME, algo.config()));
         let stem = out
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -402,7 +403,6 @@ impl<A: Algorithm> Run<A> {
                 dir.display()
             )));
         }
-        let mut algo = A::new(cfg)?;
         if let Some(p) = &f.init_policy {
             let bytes = crate::fsio::read_regular(p, crate::fsio::MAX_POLICY_BYTES)?;
             algo.init_from_policy(&bytes)
