@@ -26,4 +26,5 @@ pub mod robustness;
 pub mod simulate;
 pub mod study;
 pub mod sweep;
+pub mod test_set;
 pub mod validation;

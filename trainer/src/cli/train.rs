@@ -10,9 +10,10 @@ use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 use trainer::algos::{config_from_table, take_algo};
 use trainer::common::checkpoint::peek_algorithm;
-use trainer::common::run::{Fresh, Progress, Resume, Run, RunError, Trained, TEST_FLIGHTS};
+use trainer::common::run::{Fresh, Progress, Resume, Run, RunError, Trained};
 use trainer::common::{AlgoConfig, AlgoName, Algorithm};
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
+use trainer::test_set::{test_figures, TestReport, TEST_FLIGHTS};
 
 /// Train a policy with Racer / ReF-ER (paper section 3.1), or NAF or PPO
 /// for the paper's comparison (section 4).
@@ -309,7 +310,7 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
     };
     let quiet = bar.is_hidden();
     let stop = stop_on_signals()?;
-    let result = run.train(minutes, Some(&stop), &mut |p: &Progress| {
+    let mut show = |p: &Progress| {
         let msg = p.message();
         if quiet && p.episode % 50 == 0 {
             eprintln!(
@@ -327,8 +328,9 @@ fn train<A: Algorithm>(run: Run<A>, minutes: Option<f64>) -> Result<()> {
                 bar.set_position(p.env_steps.min(p.steps));
             }
         }
-    });
-    let t: Trained = match result {
+    };
+    let result = run.train(minutes, Some(&stop), &mut show, test_figures);
+    let t: Trained<TestReport> = match result {
         Ok(t) => {
             bar.finish();
             t

@@ -83,9 +83,9 @@ pub enum RunError {
     /// A config that does not serialise.
     #[error("config")]
     Toml(#[source] toml::ser::Error),
-    /// The test-set flights of the exported policy.
+    /// The test-set flights of the exported policy ([`Run::train`]'s `test`).
     #[error("test-set flights")]
-    Test(#[source] crate::robustness::RobustnessError),
+    Test(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// Another training holds the run directory's lock.
     #[error("run directory {dir} is in use by another training ({holder}); wait for it or use another --run-dir")]
     Busy {
@@ -198,10 +198,7 @@ pub fn pick_threads(rates: &[f64]) -> usize {
 }
 
 mod eval;
-pub use eval::{
-    actor_net, evaluate, fly_evaluation, fly_origin, fly_summary, test_figures, TestReport,
-    TEST_FLIGHTS,
-};
+pub use eval::{actor_net, evaluate, fly_evaluation, fly_origin, fly_summary};
 
 /// The best periodic evaluation of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -289,9 +286,10 @@ impl Progress {
     }
 }
 
-/// What a finished run exported.
+/// What a finished run exported; `T`: its test-set figures ([`Run::train`]'s
+/// `test`).
 #[derive(Debug)]
-pub struct Trained {
+pub struct Trained<T> {
     /// The policy file written.
     pub out: PathBuf,
     /// CRC-32 of its bytes.
@@ -307,7 +305,7 @@ pub struct Trained {
     /// Its validation flights (f64 body).
     pub validation: ValidationSummary,
     /// Its test-set flights.
-    pub test: TestReport,
+    pub test: T,
     /// Wall-clock seconds, across resumes.
     pub wall_s: f64,
 }
@@ -568,16 +566,19 @@ impl<A: Algorithm> Run<A> {
 
     /// Trains until the run's steps (or `minutes` of wall-clock across
     /// resumes, at an episode end), checkpointing, then exports the policy
-    /// file and its JSON report. `progress` sees every episode.
+    /// file and its JSON report, with `test`'s figures of the policy file's
+    /// bytes (`glider train`: [`crate::test_set::test_figures`]). `progress`
+    /// sees every episode.
     ///
     /// # Errors
-    /// [`RunError::Diverged`], I/O.
-    pub fn train(
+    /// [`RunError::Diverged`], I/O, `test`'s error.
+    pub fn train<T: Serialize>(
         self,
         minutes: Option<f64>,
         stop: Option<&AtomicBool>,
         progress: &mut dyn FnMut(&Progress),
-    ) -> Result<Trained, RunError> {
+        test: impl FnOnce(&[u8]) -> Result<T, RunError>,
+    ) -> Result<Trained<T>, RunError> {
         let Run {
             mut algo,
             dir,
@@ -748,7 +749,7 @@ impl<A: Algorithm> Run<A> {
             }
         }
         save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
-        let trained = export(algo, &dir, &info, &name, &vset)?;
+        let trained = export(algo, &dir, &info, &name, &vset, test)?;
         // Remember what was exported, so that a resume may replace it.
         info.exported_crc = Some(trained.policy_crc);
         write_json(&dir.join("run.json"), &info)?;
@@ -758,7 +759,7 @@ impl<A: Algorithm> Run<A> {
 
 /// The JSON written beside the policy file.
 #[derive(Serialize)]
-struct Report<'a, C> {
+struct Report<'a, C, T> {
     policy: String,
     algo: &'static str,
     config: &'a C,
@@ -775,7 +776,7 @@ struct Report<'a, C> {
     #[serde(skip_serializing_if = "Option::is_none")]
     confirmation: Option<ValidationSummary>,
     /// The exported network on the test set.
-    test: &'a TestReport,
+    test: &'a T,
     /// The policy file the run started from, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     init_policy: Option<&'a Path>,
@@ -783,13 +784,14 @@ struct Report<'a, C> {
 
 /// Writes the policy file of the last network (or, with keep-best, of the
 /// best evaluation's) and its JSON report.
-fn export<A: Algorithm>(
+fn export<A: Algorithm, T: Serialize>(
     last: A,
     dir: &Path,
     info: &RunInfo,
     name: &str,
     vset: &[ValidationStart],
-) -> Result<Trained, RunError> {
+    test: impl FnOnce(&[u8]) -> Result<T, RunError>,
+) -> Result<Trained<T>, RunError> {
     let (exported, selected) = match (&info.best, info.keep_best) {
         (Some(b), true) => (A::load(&dir.join("best.bin"))?, b.episode),
         _ => {
@@ -808,7 +810,7 @@ fn export<A: Algorithm>(
     let (eval_f32, _) = fly_evaluation(&net, &md, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
-    let test = test_figures(bytes.as_bytes())?;
+    let test = test(bytes.as_bytes())?;
     let write_err = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RunError::Write { path, source }

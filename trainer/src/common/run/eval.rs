@@ -1,19 +1,13 @@
 //! What a training run flies to judge a network: the origin flight and the
-//! validation set ([`evaluate`], in parallel on the run's threads), and the
-//! test set of the final report ([`test_figures`]).
+//! validation set ([`evaluate`], in parallel on the run's threads). The
+//! test set of the final report is the caller's ([`super::Run::train`]'s `test`;
+//! `glider train`: [`crate::test_set`]).
 
-use super::RunError;
 use crate::common::evaluate::{metadata, ActorNet};
 use crate::common::Algorithm;
 use crate::eval::{EvalError, Flight, Precision};
-use crate::robustness::report::{summarise, ConditionSummary};
-use crate::validation::{fly_set_with, ValidationStart, ValidationSummary, TEST_SEED};
+use crate::validation::{fly_set_with, ValidationStart, ValidationSummary};
 use policy_runtime::Metadata;
-use serde::Serialize;
-
-/// Flights of the test set flown for the JSON report (the flights of
-/// `glider robustness --starts train --sigma 0 --flights 1000`).
-pub const TEST_FLIGHTS: u64 = 1000;
 
 /// The runtime form of `algo`'s current network (its actor) and the
 /// metadata its policy file would carry: what every evaluation flies.
@@ -105,35 +99,4 @@ fn fly_each(
         })
         .collect();
     flights.into_iter().collect()
-}
-
-/// The test set's figures of the policy in `bytes`: the flights of
-/// `glider robustness --starts train --sigma 0 --flights 1000` (seed
-/// [`TEST_SEED`]), disjoint from the validation set.
-///
-/// # Errors
-/// A policy that cannot be flown.
-pub fn test_figures(bytes: &[u8]) -> Result<TestReport, RunError> {
-    use crate::robustness::{run, Condition, StartSet, Study};
-    let study = Study {
-        conditions: vec![Condition::model_noise(0.0)],
-        flights: TEST_FLIGHTS,
-        starts: StartSet::Train,
-        seed: TEST_SEED,
-        precision: Precision::F64,
-    };
-    let r = run(bytes, &study, &|| {}).map_err(RunError::Test)?;
-    Ok(TestReport {
-        seed: TEST_SEED,
-        summary: summarise(0, &study.conditions[0], &r.flights),
-    })
-}
-
-/// The test-set part of the JSON report.
-#[derive(Debug, Serialize)]
-pub struct TestReport {
-    /// The seed of `glider robustness` whose starts were flown.
-    pub seed: u64,
-    /// What the flights did.
-    pub summary: ConditionSummary,
 }
