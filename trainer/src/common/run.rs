@@ -6,7 +6,7 @@
 //! thin layer over [`Run`].
 
 use crate::common::checkpoint::{parse_run_id, RunMark};
-use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
+use crate::common::csvlog::{EpisodeRow, EvalRow, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
@@ -20,7 +20,6 @@ use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 /// Default training budget in environment steps: about what the 2-core
 /// development machine trains in 30 minutes with Racer's default config
@@ -108,7 +107,9 @@ pub enum RunError {
     },
 }
 
+mod checkpointer;
 mod dir;
+use checkpointer::{Checkpointer, Clock, Logs};
 use dir::new_run_id;
 pub use dir::{check_resumable, RunLock, RUN_FILES};
 
@@ -586,20 +587,14 @@ impl<A: Algorithm> Run<A> {
             resumed,
             _lock: mut lock,
         } = self;
-        let run_id = parse_run_id(&info.run_id).unwrap_or_default();
         let name = info
             .out
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "policy".into());
-        let mut episodes_csv = Log::<EpisodeRow>::open(
-            &dir.join("episodes.csv"),
-            resumed.as_ref().map(|m| &m.episodes),
-        )?;
-        let mut evals_csv =
-            Log::<EvalRow>::open(&dir.join("evals.csv"), resumed.as_ref().map(|m| &m.evals))?;
+        let mut logs = Logs::open(&dir, resumed.as_ref())?;
         lock.claim()?;
-        let ckpt = dir.join("checkpoint.bin");
+        let saver = Checkpointer::new(&dir, &info);
         let shared = algo.config().shared().clone();
         let vset = validation_set(algo.config());
         let cset = confirmation_set(algo.config());
@@ -610,40 +605,16 @@ impl<A: Algorithm> Run<A> {
             .thread_name(|i| format!("eval-{i}"))
             .build()
             .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
-        let start = Instant::now();
-        let wall0 = info.wall_s;
+        let clock = Clock::start(info.wall_s);
         let steps0 = algo.counters().env_steps;
         let mut landings: VecDeque<(f64, f64)> = VecDeque::new();
-        let save = |algo: &A,
-                    info: &mut RunInfo,
-                    ep: &mut Log<EpisodeRow>,
-                    ev: &mut Log<EvalRow>|
-         -> Result<(), RunError> {
-            // The rows up to this checkpoint reach the disk before it does.
-            ep.sync()?;
-            ev.sync()?;
-            info.wall_s = wall0 + start.elapsed().as_secs_f64();
-            // run.json before the checkpoint: after a kill between the two,
-            // the resumed run replays the episodes since the older
-            // checkpoint and finds the same evaluations, none better
-            // (strictly) than the best already recorded, so the result is
-            // the uninterrupted one's.
-            write_json(&dir.join("run.json"), info)?;
-            let mark = RunMark {
-                run_id,
-                episodes: ep.mark(),
-                evals: ev.mark(),
-            };
-            algo.save_marked(&ckpt, &mark)?;
-            Ok(())
-        };
         let deadline = minutes.map(|m| m * 60.0);
         while algo.counters().env_steps < info.steps {
-            if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
+            if deadline.is_some_and(|d| clock.wall() >= d) {
                 break;
             }
             if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+                saver.save(&algo, &mut info, &mut logs, &clock)?;
                 return Err(RunError::Interrupted {
                     dir,
                     episodes: algo.counters().episodes,
@@ -653,14 +624,14 @@ impl<A: Algorithm> Run<A> {
                 Ok(s) => s,
                 Err(source @ TrainError::Diverged { .. }) => {
                     return Err(RunError::Diverged {
-                        checkpoint: ckpt,
+                        checkpoint: saver.path(),
                         episodes: algo.counters().episodes,
                         source,
                     })
                 }
                 Err(e) => return Err(e.into()),
             };
-            episodes_csv.write(&EpisodeRow::of(&s))?;
+            logs.episodes.write(&EpisodeRow::of(&s))?;
             if s.outcome == Outcome::Landed {
                 landings.push_back((
                     (s.x_t - glider_core::X_GOAL).abs(),
@@ -702,8 +673,8 @@ impl<A: Algorithm> Run<A> {
                 } else {
                     None
                 };
-                let wall = wall0 + start.elapsed().as_secs_f64();
-                evals_csv
+                let wall = clock.wall();
+                logs.evals
                     .write(&EvalRow::of(&s, wall, &f, &val).with_confirmation(conf.as_ref()))?;
                 let sc = score_confirmed(
                     &f,
@@ -734,8 +705,8 @@ impl<A: Algorithm> Run<A> {
                 episode: s.episode,
                 env_steps,
                 steps: info.steps,
-                wall_s: wall0 + start.elapsed().as_secs_f64(),
-                rate: (env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9),
+                wall_s: clock.wall(),
+                rate: (env_steps - steps0) as f64 / clock.session().max(1e-9),
                 mean_dx: dx / n,
                 mean_dtheta: dth / n,
                 status: algo.status(),
@@ -745,10 +716,10 @@ impl<A: Algorithm> Run<A> {
                 }),
             });
             if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
-                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+                saver.save(&algo, &mut info, &mut logs, &clock)?;
             }
         }
-        save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+        saver.save(&algo, &mut info, &mut logs, &clock)?;
         let trained = export(algo, &dir, &info, &name, &vset, test)?;
         // Remember what was exported, so that a resume may replace it.
         info.exported_crc = Some(trained.policy_crc);
