@@ -15,9 +15,8 @@ use crate::validation::{
     best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,
     validation_can_matter, validation_set, Score, ValidationStart, ValidationSummary,
 };
-use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
+use glider_core::Objective;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -109,9 +108,12 @@ pub enum RunError {
 
 mod checkpointer;
 mod dir;
+mod progress;
 use checkpointer::{Checkpointer, Clock, Logs};
 use dir::new_run_id;
 pub use dir::{check_resumable, RunLock, RUN_FILES};
+use progress::Landings;
+pub use progress::Progress;
 
 /// What a run directory remembers besides the checkpoint (`run.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -248,43 +250,6 @@ pub struct Resume {
     /// Fly the validation set at every evaluation from now on
     /// ([`RunInfo::eval_all`]; it does not change the result).
     pub eval_all: bool,
-}
-
-/// One line of progress, after each episode.
-#[derive(Clone, Debug)]
-pub struct Progress {
-    /// The episode.
-    pub episode: u64,
-    /// Environment steps taken.
-    pub env_steps: u64,
-    /// The run's target.
-    pub steps: u64,
-    /// Wall-clock seconds, across resumes.
-    pub wall_s: f64,
-    /// Environment steps per second in this session.
-    pub rate: f64,
-    /// Mean |x_T − x_G| of the last 100 landings.
-    pub mean_dx: f64,
-    /// Mean |θ_T − θ_G| (degrees) of the last 100 landings.
-    pub mean_dtheta: f64,
-    /// The algorithm's status ([`Algorithm::status`]).
-    pub status: String,
-    /// The best evaluation so far: (episode, validation flights within 1
-    /// and 5°, validation flights).
-    pub best: Option<(u64, u32, u32)>,
-}
-
-impl Progress {
-    /// The progress line.
-    pub fn message(&self) -> String {
-        let best = self.best.map_or(String::new(), |(e, k, n)| {
-            format!(" | best: ep {e}, {k}/{n} val within 1 and 5°")
-        });
-        format!(
-            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | {}{best}",
-            self.episode, self.rate, self.mean_dx, self.mean_dtheta, self.status
-        )
-    }
 }
 
 /// What a finished run exported; `T`: its test-set figures ([`Run::train`]'s
@@ -607,7 +572,7 @@ impl<A: Algorithm> Run<A> {
             .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
         let clock = Clock::start(info.wall_s);
         let steps0 = algo.counters().env_steps;
-        let mut landings: VecDeque<(f64, f64)> = VecDeque::new();
+        let mut landings = Landings::default();
         let deadline = minutes.map(|m| m * 60.0);
         while algo.counters().env_steps < info.steps {
             if deadline.is_some_and(|d| clock.wall() >= d) {
@@ -632,15 +597,7 @@ impl<A: Algorithm> Run<A> {
                 Err(e) => return Err(e.into()),
             };
             logs.episodes.write(&EpisodeRow::of(&s))?;
-            if s.outcome == Outcome::Landed {
-                landings.push_back((
-                    (s.x_t - glider_core::X_GOAL).abs(),
-                    (s.theta_t.to_degrees() - THETA_GOAL_DEG).abs(),
-                ));
-                if landings.len() > 100 {
-                    landings.pop_front();
-                }
-            }
+            landings.push(&s);
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
                 let (net, md) = actor_net(&algo)?;
                 // Once the best network is perfect on the validation set and
@@ -696,25 +653,15 @@ impl<A: Algorithm> Run<A> {
                     });
                 }
             }
-            let n = landings.len().max(1) as f64;
-            let (dx, dth) = landings
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (x, t)| (a + x, b + t));
-            let env_steps = algo.counters().env_steps;
-            progress(&Progress {
-                episode: s.episode,
-                env_steps,
-                steps: info.steps,
-                wall_s: clock.wall(),
-                rate: (env_steps - steps0) as f64 / clock.session().max(1e-9),
-                mean_dx: dx / n,
-                mean_dtheta: dth / n,
-                status: algo.status(),
-                best: info.best.as_ref().map(|b| {
-                    let n = vset.len() as u32;
-                    (b.episode, n - b.score.misses.min(n), n)
-                }),
-            });
+            progress(&Progress::after(
+                &algo,
+                s.episode,
+                &info,
+                &clock,
+                steps0,
+                &landings,
+                vset.len(),
+            ));
             if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
                 saver.save(&algo, &mut info, &mut logs, &clock)?;
             }
