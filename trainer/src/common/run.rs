@@ -4,18 +4,24 @@
 //! checkpoints, resume (bit for bit the uninterrupted run), keep-best, and
 //! the export of the policy file with its JSON report. `glider train` is a
 //! thin layer over [`Run`].
+//!
+//! [`Run::train`]'s loop is made of named parts: the logs, the wall-clock
+//! and the checkpoints (`run/checkpointer.rs`), the periodic evaluation
+//! with the validation-skip decision, the confirmation set and keep-best
+//! (`Evaluator`, `run/eval.rs`), the landing window and the progress line
+//! (`run/progress.rs`). The test-set figures of the report are the
+//! caller's (`glider train`: [`crate::test_set`]), so the run loop does not
+//! depend on `robustness` or `plot`.
 
 use crate::common::checkpoint::{parse_run_id, RunMark};
-use crate::common::csvlog::{EpisodeRow, EvalRow, LogError};
+use crate::common::csvlog::{EpisodeRow, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_output, read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::validation::{
-    best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,
-    validation_can_matter, validation_set, Score, ValidationStart, ValidationSummary,
+    best_leaves_origin_only, confirmation_set, Score, ValidationStart, ValidationSummary,
 };
-use glider_core::Objective;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -201,6 +207,7 @@ pub fn pick_threads(rates: &[f64]) -> usize {
 }
 
 mod eval;
+use eval::Evaluator;
 pub use eval::{actor_net, evaluate, fly_evaluation, fly_origin, fly_summary};
 
 /// The best periodic evaluation of a run.
@@ -560,19 +567,12 @@ impl<A: Algorithm> Run<A> {
         let mut logs = Logs::open(&dir, resumed.as_ref())?;
         lock.claim()?;
         let saver = Checkpointer::new(&dir, &info);
-        let shared = algo.config().shared().clone();
-        let vset = validation_set(algo.config());
-        let cset = confirmation_set(algo.config());
-        // The evaluations' flights run on the run's threads (the result does
-        // not depend on how many).
-        let eval_pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(shared.threads)
-            .thread_name(|i| format!("eval-{i}"))
-            .build()
-            .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
+        let evaluator = Evaluator::new(algo.config())?;
         let clock = Clock::start(info.wall_s);
         let steps0 = algo.counters().env_steps;
         let mut landings = Landings::default();
+        let best = dir.join("best.bin");
+        let every = algo.config().shared().checkpoint_every;
         let deadline = minutes.map(|m| m * 60.0);
         while algo.counters().env_steps < info.steps {
             if deadline.is_some_and(|d| clock.wall() >= d) {
@@ -599,59 +599,7 @@ impl<A: Algorithm> Run<A> {
             logs.episodes.write(&EpisodeRow::of(&s))?;
             landings.push(&s);
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
-                let (net, md) = actor_net(&algo)?;
-                // Once the best network is perfect on the validation set and
-                // within the tolerance from the origin, a network whose
-                // origin flight misses the tolerance cannot replace it: its
-                // validation flights are skipped (the row's `val_flights` is
-                // 0). The selection is the same as with them.
-                let best_score = info.best.as_ref().map(|b| &b.score);
-                let may_skip = !info.eval_all
-                    && !vset.is_empty()
-                    && info.perfect_since.is_some_and(|p| s.episode > p);
-                let (f, val, skipped) = if may_skip {
-                    let f = fly_origin(&net, &md, Precision::F64)?;
-                    if validation_can_matter(best_score, &f) {
-                        let val =
-                            eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?;
-                        (f, val, false)
-                    } else {
-                        (f, ValidationSummary::of(&[]), true)
-                    }
-                } else {
-                    let (f, val) =
-                        eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
-                    (f, val, false)
-                };
-                // A network perfect on the validation set is confirmed on
-                // the confirmation set (if the run has one).
-                let conf = if needs_confirmation(&val, cset.len()) {
-                    Some(eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &cset))?)
-                } else {
-                    None
-                };
-                let wall = clock.wall();
-                logs.evals
-                    .write(&EvalRow::of(&s, wall, &f, &val).with_confirmation(conf.as_ref()))?;
-                let sc = score_confirmed(
-                    &f,
-                    &val,
-                    conf.as_ref(),
-                    shared.objective == Objective::Energy,
-                );
-                if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
-                    if info.keep_best {
-                        algo.save(&dir.join("best.bin"))?;
-                    }
-                    if info.perfect_since.is_none() && best_leaves_origin_only(Some(&sc)) {
-                        info.perfect_since = Some(s.episode);
-                    }
-                    info.best = Some(Best {
-                        episode: s.episode,
-                        score: sc,
-                        flight: f,
-                    });
-                }
+                evaluator.evaluate(&algo, &s, &clock, &mut info, &mut logs.evals, &best)?;
             }
             progress(&Progress::after(
                 &algo,
@@ -660,14 +608,14 @@ impl<A: Algorithm> Run<A> {
                 &clock,
                 steps0,
                 &landings,
-                vset.len(),
+                evaluator.vset.len(),
             ));
-            if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
+            if every > 0 && s.episode % every == 0 {
                 saver.save(&algo, &mut info, &mut logs, &clock)?;
             }
         }
         saver.save(&algo, &mut info, &mut logs, &clock)?;
-        let trained = export(algo, &dir, &info, &name, &vset, test)?;
+        let trained = export(algo, &dir, &info, &name, &evaluator.vset, test)?;
         // Remember what was exported, so that a resume may replace it.
         info.exported_crc = Some(trained.policy_crc);
         write_json(&dir.join("run.json"), &info)?;

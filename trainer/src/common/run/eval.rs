@@ -1,13 +1,22 @@
 //! What a training run flies to judge a network: the origin flight and the
-//! validation set ([`evaluate`], in parallel on the run's threads). The
+//! validation set ([`evaluate`], in parallel on the run's threads), and the
+//! run's periodic evaluation of its network ([`Evaluator`]). The
 //! test set of the final report is the caller's ([`super::Run::train`]'s `test`;
 //! `glider train`: [`crate::test_set`]).
 
+use super::checkpointer::Clock;
+use super::{Best, RunError, RunInfo};
+use crate::common::csvlog::{EvalRow, Log};
 use crate::common::evaluate::{metadata, ActorNet};
-use crate::common::Algorithm;
+use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
 use crate::eval::{EvalError, Flight, Precision};
-use crate::validation::{fly_set_with, ValidationStart, ValidationSummary};
+use crate::validation::{
+    best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_confirmed,
+    validation_can_matter, validation_set, ValidationStart, ValidationSummary,
+};
+use glider_core::Objective;
 use policy_runtime::Metadata;
+use std::path::Path;
 
 /// The runtime form of `algo`'s current network (its actor) and the
 /// metadata its policy file would carry: what every evaluation flies.
@@ -99,4 +108,119 @@ fn fly_each(
         })
         .collect();
     flights.into_iter().collect()
+}
+
+/// The periodic evaluation of a run's network ([`Evaluator::evaluate`]): the
+/// origin flight, the validation set (skipped where it cannot change the
+/// selection), the confirmation set, the `evals.csv` row and keep-best.
+pub(super) struct Evaluator {
+    /// The validation set.
+    pub(super) vset: Vec<ValidationStart>,
+    /// The confirmation set.
+    cset: Vec<ValidationStart>,
+    /// The run's threads, for the flights (the result does not depend on
+    /// how many).
+    pool: rayon::ThreadPool,
+    /// The run's objective is energy (the score's cost).
+    energy: bool,
+}
+
+impl Evaluator {
+    /// The evaluations of a run of `cfg`.
+    ///
+    /// # Errors
+    /// [`TrainError::Threads`].
+    pub(super) fn new(cfg: &impl AlgoConfig) -> Result<Self, RunError> {
+        let shared = cfg.shared();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(shared.threads)
+            .thread_name(|i| format!("eval-{i}"))
+            .build()
+            .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
+        Ok(Self {
+            vset: validation_set(cfg),
+            cset: confirmation_set(cfg),
+            pool,
+            energy: shared.objective == Objective::Energy,
+        })
+    }
+
+    /// Evaluates `algo`'s network after episode `s`: writes its row to
+    /// `evals` (with the wall-clock once flown), and makes it the run's
+    /// best (`info.best`; with keep-best also `best`, a checkpoint) if it
+    /// scores better than the best so far.
+    ///
+    /// # Errors
+    /// A flight that cannot be flown, I/O.
+    pub(super) fn evaluate<A: Algorithm>(
+        &self,
+        algo: &A,
+        s: &EpisodeSummary,
+        clock: &Clock,
+        info: &mut RunInfo,
+        evals: &mut Log<EvalRow>,
+        best: &Path,
+    ) -> Result<(), RunError> {
+        let (net, md) = actor_net(algo)?;
+        let (f, val, skipped) = self.fly(&net, &md, info, s.episode)?;
+        // A network perfect on the validation set is confirmed on the
+        // confirmation set (if the run has one).
+        let conf = if needs_confirmation(&val, self.cset.len()) {
+            Some(
+                self.pool
+                    .install(|| fly_summary(&net, &md, Precision::F64, &self.cset))?,
+            )
+        } else {
+            None
+        };
+        evals.write(&EvalRow::of(s, clock.wall(), &f, &val).with_confirmation(conf.as_ref()))?;
+        let sc = score_confirmed(&f, &val, conf.as_ref(), self.energy);
+        if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
+            if info.keep_best {
+                algo.save(best)?;
+            }
+            if info.perfect_since.is_none() && best_leaves_origin_only(Some(&sc)) {
+                info.perfect_since = Some(s.episode);
+            }
+            info.best = Some(Best {
+                episode: s.episode,
+                score: sc,
+                flight: f,
+            });
+        }
+        Ok(())
+    }
+
+    /// The origin flight and the validation set's summary, and whether the
+    /// validation flights were skipped. Once the best network is perfect on
+    /// the validation set and within the tolerance from the origin, a
+    /// network whose origin flight misses the tolerance cannot replace it:
+    /// its validation flights are skipped (the row's `val_flights` is 0).
+    /// The selection is the same as with them.
+    fn fly(
+        &self,
+        net: &ActorNet,
+        md: &Metadata,
+        info: &RunInfo,
+        episode: u64,
+    ) -> Result<(Flight, ValidationSummary, bool), EvalError> {
+        let may_skip = !info.eval_all
+            && !self.vset.is_empty()
+            && info.perfect_since.is_some_and(|p| episode > p);
+        if !may_skip {
+            let (f, val) = self
+                .pool
+                .install(|| fly_evaluation(net, md, Precision::F64, &self.vset))?;
+            return Ok((f, val, false));
+        }
+        let f = fly_origin(net, md, Precision::F64)?;
+        if validation_can_matter(info.best.as_ref().map(|b| &b.score), &f) {
+            let val = self
+                .pool
+                .install(|| fly_summary(net, md, Precision::F64, &self.vset))?;
+            Ok((f, val, false))
+        } else {
+            Ok((f, ValidationSummary::of(&[]), true))
+        }
+    }
 }
