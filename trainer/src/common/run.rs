@@ -10,8 +10,8 @@
 //! with the validation-skip decision, the confirmation set and keep-best
 //! (`Evaluator`, `run/eval.rs`), the landing window and the progress line
 //! (`run/progress.rs`). The test-set figures of the report are the
-//! caller's (`glider train`: [`crate::test_set`]), so the run loop does not
-//! depend on `robustness` or `plot`.
+//! caller's (`glider train`: [`crate::test_set`]): nothing in `run` names
+//! `robustness` or `plot`.
 
 use crate::common::checkpoint::{parse_run_id, RunMark};
 use crate::common::csvlog::{EpisodeRow, LogError};
