@@ -363,11 +363,13 @@ pub trait AlgoConfig:
 /// not compile.
 ///
 /// ```ignore
-/// flat_config!(Config {
-///     shared: [objective, body_beta, body_rho, substeps, seed, hidden],
-///     own: [batch_size, learning_rate],
-///     shared: [warmup_steps, threads, checkpoint_every, /* … */],
-/// });
+/// flat_config! {
+///     Config {
+///         shared: [objective, body_beta, body_rho, substeps, seed, hidden],
+///         own: [batch_size, learning_rate],
+///         shared: [warmup_steps, threads, checkpoint_every, /* … */],
+///     }
+/// }
 /// ```
 macro_rules! flat_config {
     ($Config:ident { $($side:ident: [$($field:ident),+ $(,)?]),+ $(,)? }) => {
