@@ -13,7 +13,7 @@
 //!    white noise of a fixed σ, [`Config::noise_std`]); τ = tanh a.
 //! 3. **Memory** ([`crate::common::memory`]): whole episodes, oldest out
 //!    first; the standardisation is taken from the first
-//!    [`Config::warmup_steps`] transitions and frozen; rewards are divided
+//!    [`Shared::warmup_steps`](crate::common::Shared::warmup_steps) transitions and frozen; rewards are divided
 //!    by √(mean r²) over the memory, as for Racer.
 //! 4. **Update** ([`sample_loss`]), per sampled transition (s, a, r, s′):
 //!    y = r + γ·V′(s′) (V′ of the target network; 0 after a terminal
@@ -21,7 +21,7 @@
 //! 5. **Target network**: θ′ ← τ·θ + (1 − τ)·θ′ after every gradient step
 //!    (Polyak averaging, [`Config::polyak`]).
 //!
-//! The batch can be split over [`Config::threads`] threads as Racer's is.
+//! The batch can be split over [`Shared::threads`](crate::common::Shared::threads) threads as Racer's is.
 
 pub mod config;
 

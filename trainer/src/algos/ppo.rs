@@ -6,7 +6,7 @@
 //! 1. **Policy and value.** Two networks of the shared sizes: the actor maps
 //!    the standardised observation to the mean m(s), the critic to V(s);
 //!    π(a|s) = N(m(s), σ²) with a learned, state-independent log σ. τ = tanh a.
-//! 2. **Warm-up.** The first [`Config::warmup_steps`] steps, flown with the
+//! 2. **Warm-up.** The first [`Shared::warmup_steps`](crate::common::Shared::warmup_steps) steps, flown with the
 //!    initial policy, give the observation standardisation and the reward
 //!    scale 1/√(mean r²), both then frozen (CleanRL normalises with running
 //!    statistics; frozen ones keep the exported policy's standardisation

@@ -15,7 +15,7 @@
 //! 2. **Memory** ([`crate::common::memory`]). Whole episodes, oldest removed
 //!    first once more than [`Config::memory_size`] transitions are held.
 //!    Observations are standardised with the mean and std of the memory when
-//!    training starts (after [`Config::warmup_steps`] random-policy steps),
+//!    training starts (after [`Shared::warmup_steps`](crate::common::Shared::warmup_steps) random-policy steps),
 //!    then frozen. Rewards are divided by √(mean r²) over the memory.
 //! 3. **Q.** Q(s, a) = V(s) − ½·P(s)·((a − m)² − σ²), P = pos(l) > 0: a
 //!    quadratic advantage centred on the mean, so E_π(Q) = V.
@@ -34,7 +34,7 @@
 //! 7. **Adam** with L2 added to the gradient, lr/(1 + a·t); one gradient step
 //!    (a batch of B sampled steps) per environment step.
 //!
-//! The batch of one gradient step can be split over [`Config::threads`]
+//! The batch of one gradient step can be split over [`Shared::threads`](crate::common::Shared::threads)
 //! threads (kept for the whole run in a [`crate::pool::SpinPool`]); each
 //! computes its part of the gradient, and the parts are summed in thread
 //! order, so a seed and a thread count give the same bits on every run.
@@ -199,7 +199,7 @@ impl Racer {
     }
 
     /// Whether gradient steps are taken: the standardisation is set, at
-    /// least [`Config::warmup_steps`] environment steps have been taken and
+    /// least [`Shared::warmup_steps`](crate::common::Shared::warmup_steps) environment steps have been taken and
     /// the memory holds an episode. Without `--init-policy` this is exactly
     /// "the standardisation is set" (it is taken from the memory once that
     /// holds the warmup steps); with it the standardisation is the policy

@@ -134,7 +134,7 @@ pub struct RunInfo {
     pub eval_every: u64,
     /// Fly the validation set at every evaluation, also where its flights
     /// cannot change the selection (`--eval-all`; see
-    /// [`validation_can_matter`]). The selection and the training are the
+    /// [`validation_can_matter`](crate::validation::validation_can_matter)). The selection and the training are the
     /// same either way; only the `val_*` columns of those rows differ.
     #[serde(default)]
     pub eval_all: bool,
