@@ -24,4 +24,5 @@ pub mod randomize;
 pub mod robustness;
 pub mod study;
 pub mod sweep;
+pub mod test_set;
 pub mod validation;

@@ -13,7 +13,7 @@
 //!    white noise of a fixed σ, [`Config::noise_std`]); τ = tanh a.
 //! 3. **Memory** ([`crate::common::memory`]): whole episodes, oldest out
 //!    first; the standardisation is taken from the first
-//!    [`Config::warmup_steps`] transitions and frozen; rewards are divided
+//!    [`Shared::warmup_steps`](crate::common::Shared::warmup_steps) transitions and frozen; rewards are divided
 //!    by √(mean r²) over the memory, as for Racer.
 //! 4. **Update** ([`sample_loss`]), per sampled transition (s, a, r, s′):
 //!    y = r + γ·V′(s′) (V′ of the target network; 0 after a terminal
@@ -21,7 +21,7 @@
 //! 5. **Target network**: θ′ ← τ·θ + (1 − τ)·θ′ after every gradient step
 //!    (Polyak averaging, [`Config::polyak`]).
 //!
-//! The batch can be split over [`Config::threads`] threads as Racer's is.
+//! The batch can be split over [`Shared::threads`](crate::common::Shared::threads) threads as Racer's is.
 
 pub mod config;
 
@@ -178,7 +178,7 @@ impl Naf {
         let Some(norm) = self.norm.clone() else {
             return Ok(());
         };
-        let threads = self.cfg.threads;
+        let threads = self.cfg.shared.threads;
         if self.workers.len() != threads {
             self.workers = vec![Worker::default(); threads];
         }
@@ -281,7 +281,7 @@ impl Algorithm for Naf {
 
     fn new(cfg: Config) -> Result<Self, TrainError> {
         cfg.validate()?;
-        let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(cfg.shared.seed);
         let net = Mlp::new(
             &cfg.shared().layer_sizes(N_OUTPUTS),
             cfg.output_init_scale,
@@ -347,7 +347,7 @@ impl Algorithm for Naf {
             self.memory.push(ep, self.cfg.memory_size);
             if self.norm.is_none()
                 && self.memory.warmed_up(
-                    self.cfg.warmup_steps,
+                    self.cfg.shared.warmup_steps,
                     self.cfg.memory_size,
                     self.env_steps,
                 )

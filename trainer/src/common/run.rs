@@ -4,23 +4,27 @@
 //! checkpoints, resume (bit for bit the uninterrupted run), keep-best, and
 //! the export of the policy file with its JSON report. `glider train` is a
 //! thin layer over [`Run`].
+//!
+//! [`Run::train`]'s loop is made of named parts: the logs, the wall-clock
+//! and the checkpoints (`run/checkpointer.rs`), the periodic evaluation
+//! with the validation-skip decision, the confirmation set and keep-best
+//! (`Evaluator`, `run/eval.rs`), the landing window and the progress line
+//! (`run/progress.rs`). The test-set figures of the report are the
+//! caller's (`glider train`: [`crate::test_set`]): nothing in `run` names
+//! `robustness` or `plot`.
 
 use crate::common::checkpoint::{parse_run_id, RunMark};
-use crate::common::csvlog::{EpisodeRow, EvalRow, Log, LogError};
+use crate::common::csvlog::{EpisodeRow, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::flight::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_output, read_text, write_atomic, MAX_CONFIG_BYTES};
 use crate::validation::{
-    best_leaves_origin_only, confirmation_set, needs_confirmation, score_confirmed,
-    validation_can_matter, validation_set, Score, ValidationStart, ValidationSummary,
+    best_leaves_origin_only, confirmation_set, Score, ValidationStart, ValidationSummary,
 };
-use glider_core::{Objective, Outcome, THETA_GOAL_DEG};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 /// Default training budget in environment steps: about what the 2-core
 /// development machine trains in 30 minutes with Racer's default config
@@ -83,9 +87,9 @@ pub enum RunError {
     /// A config that does not serialise.
     #[error("config")]
     Toml(#[source] toml::ser::Error),
-    /// The test-set flights of the exported policy.
+    /// The test-set flights of the exported policy ([`Run::train`]'s `test`).
     #[error("test-set flights")]
-    Test(#[source] crate::robustness::RobustnessError),
+    Test(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// Another training holds the run directory's lock.
     #[error("run directory {dir} is in use by another training ({holder}); wait for it or use another --run-dir")]
     Busy {
@@ -108,9 +112,14 @@ pub enum RunError {
     },
 }
 
+mod checkpointer;
 mod dir;
+mod progress;
+use checkpointer::{Checkpointer, Clock, Logs};
 use dir::new_run_id;
 pub use dir::{check_resumable, RunLock, RUN_FILES};
+use progress::Landings;
+pub use progress::Progress;
 
 /// What a run directory remembers besides the checkpoint (`run.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -125,7 +134,7 @@ pub struct RunInfo {
     pub eval_every: u64,
     /// Fly the validation set at every evaluation, also where its flights
     /// cannot change the selection (`--eval-all`; see
-    /// [`validation_can_matter`]). The selection and the training are the
+    /// [`validation_can_matter`](crate::validation::validation_can_matter)). The selection and the training are the
     /// same either way; only the `val_*` columns of those rows differ.
     #[serde(default)]
     pub eval_all: bool,
@@ -198,10 +207,8 @@ pub fn pick_threads(rates: &[f64]) -> usize {
 }
 
 mod eval;
-pub use eval::{
-    actor_net, evaluate, fly_evaluation, fly_origin, fly_summary, test_figures, TestReport,
-    TEST_FLIGHTS,
-};
+use eval::Evaluator;
+pub use eval::{actor_net, evaluate, fly_evaluation, fly_origin, fly_summary};
 
 /// The best periodic evaluation of a run.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -252,46 +259,10 @@ pub struct Resume {
     pub eval_all: bool,
 }
 
-/// One line of progress, after each episode.
-#[derive(Clone, Debug)]
-pub struct Progress {
-    /// The episode.
-    pub episode: u64,
-    /// Environment steps taken.
-    pub env_steps: u64,
-    /// The run's target.
-    pub steps: u64,
-    /// Wall-clock seconds, across resumes.
-    pub wall_s: f64,
-    /// Environment steps per second in this session.
-    pub rate: f64,
-    /// Mean |x_T − x_G| of the last 100 landings.
-    pub mean_dx: f64,
-    /// Mean |θ_T − θ_G| (degrees) of the last 100 landings.
-    pub mean_dtheta: f64,
-    /// The algorithm's status ([`Algorithm::status`]).
-    pub status: String,
-    /// The best evaluation so far: (episode, validation flights within 1
-    /// and 5°, validation flights).
-    pub best: Option<(u64, u32, u32)>,
-}
-
-impl Progress {
-    /// The progress line.
-    pub fn message(&self) -> String {
-        let best = self.best.map_or(String::new(), |(e, k, n)| {
-            format!(" | best: ep {e}, {k}/{n} val within 1 and 5°")
-        });
-        format!(
-            "ep {} | {:.0} steps/s | last 100 landings: |x_T-100| {:.2}, |θ_T-45°| {:.1}° | {}{best}",
-            self.episode, self.rate, self.mean_dx, self.mean_dtheta, self.status
-        )
-    }
-}
-
-/// What a finished run exported.
+/// What a finished run exported; `T`: its test-set figures ([`Run::train`]'s
+/// `test`).
 #[derive(Debug)]
-pub struct Trained {
+pub struct Trained<T> {
     /// The policy file written.
     pub out: PathBuf,
     /// CRC-32 of its bytes.
@@ -307,7 +278,7 @@ pub struct Trained {
     /// Its validation flights (f64 body).
     pub validation: ValidationSummary,
     /// Its test-set flights.
-    pub test: TestReport,
+    pub test: T,
     /// Wall-clock seconds, across resumes.
     pub wall_s: f64,
 }
@@ -377,8 +348,9 @@ impl<A: Algorithm> Run<A> {
         } else {
             None
         };
-        cfg.validate()?;
-        let s = cfg.shared();
+        // A::new checks the config: the one check of it (nothing is written yet).
+        let mut algo = A::new(cfg)?;
+        let s = algo.config().shared();
         let steps = f.steps.unwrap_or(DEFAULT_STEPS);
         if steps <= s.warmup_steps as u64 {
             return Err(RunError::Refused(format!(
@@ -386,7 +358,7 @@ impl<A: Algorithm> Run<A> {
                 s.warmup_steps
             )));
         }
-        let out = f.out.unwrap_or_else(|| default_out(A::NAME, &cfg));
+        let out = f.out.unwrap_or_else(|| default_out(A::NAME, algo.config()));
         let stem = out
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -402,7 +374,6 @@ impl<A: Algorithm> Run<A> {
                 dir.display()
             )));
         }
-        let mut algo = A::new(cfg)?;
         if let Some(p) = &f.init_policy {
             let bytes = crate::fsio::read_regular(p, crate::fsio::MAX_POLICY_BYTES)?;
             algo.init_from_policy(&bytes)
@@ -470,10 +441,8 @@ impl<A: Algorithm> Run<A> {
     /// steps/s on 1, 2, … threads (up to the CPUs this process may use) and
     /// writes the count [`pick_threads`] gives into `cfg`.
     fn pick_thread_count(cfg: &mut A::Config) -> Result<ThreadPick, RunError> {
-        let mut s = cfg.shared();
-        s.threads = 1;
         let mut probe = cfg.clone();
-        probe.set_shared(s.clone());
+        probe.shared_mut().threads = 1;
         probe.validate()?;
         let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
         let rates = A::gradient_rates(&probe, cpus).ok_or_else(|| {
@@ -482,12 +451,12 @@ impl<A: Algorithm> Run<A> {
                 A::NAME
             ))
         })??;
-        s.threads = pick_threads(&rates);
-        cfg.set_shared(s.clone());
+        let threads = pick_threads(&rates);
+        cfg.shared_mut().threads = threads;
         Ok(ThreadPick {
             cpus,
             rates,
-            threads: s.threads,
+            threads,
         })
     }
 
@@ -570,16 +539,19 @@ impl<A: Algorithm> Run<A> {
 
     /// Trains until the run's steps (or `minutes` of wall-clock across
     /// resumes, at an episode end), checkpointing, then exports the policy
-    /// file and its JSON report. `progress` sees every episode.
+    /// file and its JSON report, with `test`'s figures of the policy file's
+    /// bytes (`glider train`: [`crate::test_set::test_figures`]). `progress`
+    /// sees every episode.
     ///
     /// # Errors
-    /// [`RunError::Diverged`], I/O.
-    pub fn train(
+    /// [`RunError::Diverged`], I/O, `test`'s error.
+    pub fn train<T: Serialize>(
         self,
         minutes: Option<f64>,
         stop: Option<&AtomicBool>,
         progress: &mut dyn FnMut(&Progress),
-    ) -> Result<Trained, RunError> {
+        test: impl FnOnce(&[u8]) -> Result<T, RunError>,
+    ) -> Result<Trained<T>, RunError> {
         let Run {
             mut algo,
             dir,
@@ -587,64 +559,27 @@ impl<A: Algorithm> Run<A> {
             resumed,
             _lock: mut lock,
         } = self;
-        let run_id = parse_run_id(&info.run_id).unwrap_or_default();
         let name = info
             .out
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "policy".into());
-        let mut episodes_csv = Log::<EpisodeRow>::open(
-            &dir.join("episodes.csv"),
-            resumed.as_ref().map(|m| &m.episodes),
-        )?;
-        let mut evals_csv =
-            Log::<EvalRow>::open(&dir.join("evals.csv"), resumed.as_ref().map(|m| &m.evals))?;
+        let mut logs = Logs::open(&dir, resumed.as_ref())?;
         lock.claim()?;
-        let ckpt = dir.join("checkpoint.bin");
-        let shared = algo.config().shared();
-        let vset = validation_set(algo.config());
-        let cset = confirmation_set(algo.config());
-        // The evaluations' flights run on the run's threads (the result does
-        // not depend on how many).
-        let eval_pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(shared.threads)
-            .thread_name(|i| format!("eval-{i}"))
-            .build()
-            .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
-        let start = Instant::now();
-        let wall0 = info.wall_s;
+        let saver = Checkpointer::new(&dir, &info);
+        let evaluator = Evaluator::new(algo.config())?;
+        let clock = Clock::start(info.wall_s);
         let steps0 = algo.counters().env_steps;
-        let mut landings: VecDeque<(f64, f64)> = VecDeque::new();
-        let save = |algo: &A,
-                    info: &mut RunInfo,
-                    ep: &mut Log<EpisodeRow>,
-                    ev: &mut Log<EvalRow>|
-         -> Result<(), RunError> {
-            // The rows up to this checkpoint reach the disk before it does.
-            ep.sync()?;
-            ev.sync()?;
-            info.wall_s = wall0 + start.elapsed().as_secs_f64();
-            // run.json before the checkpoint: after a kill between the two,
-            // the resumed run replays the episodes since the older
-            // checkpoint and finds the same evaluations, none better
-            // (strictly) than the best already recorded, so the result is
-            // the uninterrupted one's.
-            write_json(&dir.join("run.json"), info)?;
-            let mark = RunMark {
-                run_id,
-                episodes: ep.mark(),
-                evals: ev.mark(),
-            };
-            algo.save_marked(&ckpt, &mark)?;
-            Ok(())
-        };
+        let mut landings = Landings::default();
+        let best = dir.join("best.bin");
+        let every = algo.config().shared().checkpoint_every;
         let deadline = minutes.map(|m| m * 60.0);
         while algo.counters().env_steps < info.steps {
-            if deadline.is_some_and(|d| wall0 + start.elapsed().as_secs_f64() >= d) {
+            if deadline.is_some_and(|d| clock.wall() >= d) {
                 break;
             }
             if stop.is_some_and(|s| s.load(Ordering::Relaxed)) {
-                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+                saver.save(&algo, &mut info, &mut logs, &clock)?;
                 return Err(RunError::Interrupted {
                     dir,
                     episodes: algo.counters().episodes,
@@ -654,103 +589,33 @@ impl<A: Algorithm> Run<A> {
                 Ok(s) => s,
                 Err(source @ TrainError::Diverged { .. }) => {
                     return Err(RunError::Diverged {
-                        checkpoint: ckpt,
+                        checkpoint: saver.path(),
                         episodes: algo.counters().episodes,
                         source,
                     })
                 }
                 Err(e) => return Err(e.into()),
             };
-            episodes_csv.write(&EpisodeRow::of(&s))?;
-            if s.outcome == Outcome::Landed {
-                landings.push_back((
-                    (s.x_t - glider_core::X_GOAL).abs(),
-                    (s.theta_t.to_degrees() - THETA_GOAL_DEG).abs(),
-                ));
-                if landings.len() > 100 {
-                    landings.pop_front();
-                }
-            }
+            logs.episodes.write(&EpisodeRow::of(&s))?;
+            landings.push(&s);
             if algo.actor().is_some() && s.episode % info.eval_every == 0 {
-                let (net, md) = actor_net(&algo)?;
-                // Once the best network is perfect on the validation set and
-                // within the tolerance from the origin, a network whose
-                // origin flight misses the tolerance cannot replace it: its
-                // validation flights are skipped (the row's `val_flights` is
-                // 0). The selection is the same as with them.
-                let best_score = info.best.as_ref().map(|b| &b.score);
-                let may_skip = !info.eval_all
-                    && !vset.is_empty()
-                    && info.perfect_since.is_some_and(|p| s.episode > p);
-                let (f, val, skipped) = if may_skip {
-                    let f = fly_origin(&net, &md, Precision::F64)?;
-                    if validation_can_matter(best_score, &f) {
-                        let val =
-                            eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &vset))?;
-                        (f, val, false)
-                    } else {
-                        (f, ValidationSummary::of(&[]), true)
-                    }
-                } else {
-                    let (f, val) =
-                        eval_pool.install(|| fly_evaluation(&net, &md, Precision::F64, &vset))?;
-                    (f, val, false)
-                };
-                // A network perfect on the validation set is confirmed on
-                // the confirmation set (if the run has one).
-                let conf = if needs_confirmation(&val, cset.len()) {
-                    Some(eval_pool.install(|| fly_summary(&net, &md, Precision::F64, &cset))?)
-                } else {
-                    None
-                };
-                let wall = wall0 + start.elapsed().as_secs_f64();
-                evals_csv
-                    .write(&EvalRow::of(&s, wall, &f, &val).with_confirmation(conf.as_ref()))?;
-                let sc = score_confirmed(
-                    &f,
-                    &val,
-                    conf.as_ref(),
-                    shared.objective == Objective::Energy,
-                );
-                if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
-                    if info.keep_best {
-                        algo.save(&dir.join("best.bin"))?;
-                    }
-                    if info.perfect_since.is_none() && best_leaves_origin_only(Some(&sc)) {
-                        info.perfect_since = Some(s.episode);
-                    }
-                    info.best = Some(Best {
-                        episode: s.episode,
-                        score: sc,
-                        flight: f,
-                    });
-                }
+                evaluator.evaluate(&algo, &s, &clock, &mut info, &mut logs.evals, &best)?;
             }
-            let n = landings.len().max(1) as f64;
-            let (dx, dth) = landings
-                .iter()
-                .fold((0.0, 0.0), |(a, b), (x, t)| (a + x, b + t));
-            let env_steps = algo.counters().env_steps;
-            progress(&Progress {
-                episode: s.episode,
-                env_steps,
-                steps: info.steps,
-                wall_s: wall0 + start.elapsed().as_secs_f64(),
-                rate: (env_steps - steps0) as f64 / start.elapsed().as_secs_f64().max(1e-9),
-                mean_dx: dx / n,
-                mean_dtheta: dth / n,
-                status: algo.status(),
-                best: info.best.as_ref().map(|b| {
-                    let n = vset.len() as u32;
-                    (b.episode, n - b.score.misses.min(n), n)
-                }),
-            });
-            if shared.checkpoint_every > 0 && s.episode % shared.checkpoint_every == 0 {
-                save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
+            progress(&Progress::after(
+                &algo,
+                s.episode,
+                &info,
+                &clock,
+                steps0,
+                &landings,
+                evaluator.vset.len(),
+            ));
+            if every > 0 && s.episode % every == 0 {
+                saver.save(&algo, &mut info, &mut logs, &clock)?;
             }
         }
-        save(&algo, &mut info, &mut episodes_csv, &mut evals_csv)?;
-        let trained = export(algo, &dir, &info, &name, &vset)?;
+        saver.save(&algo, &mut info, &mut logs, &clock)?;
+        let trained = export(algo, &dir, &info, &name, &evaluator.vset, test)?;
         // Remember what was exported, so that a resume may replace it.
         info.exported_crc = Some(trained.policy_crc);
         write_json(&dir.join("run.json"), &info)?;
@@ -760,7 +625,7 @@ impl<A: Algorithm> Run<A> {
 
 /// The JSON written beside the policy file.
 #[derive(Serialize)]
-struct Report<'a, C> {
+struct Report<'a, C, T> {
     policy: String,
     algo: &'static str,
     config: &'a C,
@@ -777,7 +642,7 @@ struct Report<'a, C> {
     #[serde(skip_serializing_if = "Option::is_none")]
     confirmation: Option<ValidationSummary>,
     /// The exported network on the test set.
-    test: &'a TestReport,
+    test: &'a T,
     /// The policy file the run started from, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     init_policy: Option<&'a Path>,
@@ -785,13 +650,14 @@ struct Report<'a, C> {
 
 /// Writes the policy file of the last network (or, with keep-best, of the
 /// best evaluation's) and its JSON report.
-fn export<A: Algorithm>(
+fn export<A: Algorithm, T: Serialize>(
     last: A,
     dir: &Path,
     info: &RunInfo,
     name: &str,
     vset: &[ValidationStart],
-) -> Result<Trained, RunError> {
+    test: impl FnOnce(&[u8]) -> Result<T, RunError>,
+) -> Result<Trained<T>, RunError> {
     let (exported, selected) = match (&info.best, info.keep_best) {
         (Some(b), true) => (A::load(&dir.join("best.bin"))?, b.episode),
         _ => {
@@ -810,7 +676,7 @@ fn export<A: Algorithm>(
     let (eval_f32, _) = fly_evaluation(&net, &md, Precision::F32, &[])?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
-    let test = test_figures(bytes.as_bytes())?;
+    let test = test(bytes.as_bytes())?;
     let write_err = |path: &Path| {
         let path = path.to_path_buf();
         move |source| RunError::Write { path, source }

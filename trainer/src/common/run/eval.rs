@@ -1,19 +1,22 @@
 //! What a training run flies to judge a network: the origin flight and the
 //! validation set ([`evaluate`], in parallel on the run's threads), and the
-//! test set of the final report ([`test_figures`]).
+//! run's periodic evaluation of its network ([`Evaluator`]). The
+//! test set of the final report is the caller's ([`super::Run::train`]'s `test`;
+//! `glider train`: [`crate::test_set`]).
 
-use super::RunError;
+use super::checkpointer::Clock;
+use super::{Best, RunError, RunInfo};
+use crate::common::csvlog::{EvalRow, Log};
 use crate::common::evaluate::{metadata, ActorNet};
-use crate::common::Algorithm;
+use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
 use crate::flight::eval::{EvalError, Flight, Precision};
-use crate::robustness::report::{summarise, ConditionSummary};
-use crate::validation::{fly_set_with, ValidationStart, ValidationSummary, TEST_SEED};
+use crate::validation::{
+    best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_confirmed,
+    validation_can_matter, validation_set, ValidationStart, ValidationSummary,
+};
+use glider_core::Objective;
 use policy_runtime::Metadata;
-use serde::Serialize;
-
-/// Flights of the test set flown for the JSON report (the flights of
-/// `glider robustness --starts train --sigma 0 --flights 1000`).
-pub const TEST_FLIGHTS: u64 = 1000;
+use std::path::Path;
 
 /// The runtime form of `algo`'s current network (its actor) and the
 /// metadata its policy file would carry: what every evaluation flies.
@@ -107,33 +110,117 @@ fn fly_each(
     flights.into_iter().collect()
 }
 
-/// The test set's figures of the policy in `bytes`: the flights of
-/// `glider robustness --starts train --sigma 0 --flights 1000` (seed
-/// [`TEST_SEED`]), disjoint from the validation set.
-///
-/// # Errors
-/// A policy that cannot be flown.
-pub fn test_figures(bytes: &[u8]) -> Result<TestReport, RunError> {
-    use crate::robustness::{run, Condition, StartSet, Study};
-    let study = Study {
-        conditions: vec![Condition::model_noise(0.0)],
-        flights: TEST_FLIGHTS,
-        starts: StartSet::Train,
-        seed: TEST_SEED,
-        precision: Precision::F64,
-    };
-    let r = run(bytes, &study, &|| {}).map_err(RunError::Test)?;
-    Ok(TestReport {
-        seed: TEST_SEED,
-        summary: summarise(0, &study.conditions[0], &r.flights),
-    })
+/// The periodic evaluation of a run's network ([`Evaluator::evaluate`]): the
+/// origin flight, the validation set (skipped where it cannot change the
+/// selection), the confirmation set, the `evals.csv` row and keep-best.
+pub(super) struct Evaluator {
+    /// The validation set.
+    pub(super) vset: Vec<ValidationStart>,
+    /// The confirmation set.
+    cset: Vec<ValidationStart>,
+    /// The run's threads, for the flights (the result does not depend on
+    /// how many).
+    pool: rayon::ThreadPool,
+    /// The run's objective is energy (the score's cost).
+    energy: bool,
 }
 
-/// The test-set part of the JSON report.
-#[derive(Debug, Serialize)]
-pub struct TestReport {
-    /// The seed of `glider robustness` whose starts were flown.
-    pub seed: u64,
-    /// What the flights did.
-    pub summary: ConditionSummary,
+impl Evaluator {
+    /// The evaluations of a run of `cfg`.
+    ///
+    /// # Errors
+    /// [`TrainError::Threads`].
+    pub(super) fn new(cfg: &impl AlgoConfig) -> Result<Self, RunError> {
+        let shared = cfg.shared();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(shared.threads)
+            .thread_name(|i| format!("eval-{i}"))
+            .build()
+            .map_err(|e| RunError::Train(TrainError::Threads(std::io::Error::other(e))))?;
+        Ok(Self {
+            vset: validation_set(cfg),
+            cset: confirmation_set(cfg),
+            pool,
+            energy: shared.objective == Objective::Energy,
+        })
+    }
+
+    /// Evaluates `algo`'s network after episode `s`: writes its row to
+    /// `evals` (with the wall-clock once flown), and makes it the run's
+    /// best (`info.best`; with keep-best also `best`, a checkpoint) if it
+    /// scores better than the best so far.
+    ///
+    /// # Errors
+    /// A flight that cannot be flown, I/O.
+    pub(super) fn evaluate<A: Algorithm>(
+        &self,
+        algo: &A,
+        s: &EpisodeSummary,
+        clock: &Clock,
+        info: &mut RunInfo,
+        evals: &mut Log<EvalRow>,
+        best: &Path,
+    ) -> Result<(), RunError> {
+        let (net, md) = actor_net(algo)?;
+        let (f, val, skipped) = self.fly(&net, &md, info, s.episode)?;
+        // A network perfect on the validation set is confirmed on the
+        // confirmation set (if the run has one).
+        let conf = if needs_confirmation(&val, self.cset.len()) {
+            Some(
+                self.pool
+                    .install(|| fly_summary(&net, &md, Precision::F64, &self.cset))?,
+            )
+        } else {
+            None
+        };
+        evals.write(&EvalRow::of(s, clock.wall(), &f, &val).with_confirmation(conf.as_ref()))?;
+        let sc = score_confirmed(&f, &val, conf.as_ref(), self.energy);
+        if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
+            if info.keep_best {
+                algo.save(best)?;
+            }
+            if info.perfect_since.is_none() && best_leaves_origin_only(Some(&sc)) {
+                info.perfect_since = Some(s.episode);
+            }
+            info.best = Some(Best {
+                episode: s.episode,
+                score: sc,
+                flight: f,
+            });
+        }
+        Ok(())
+    }
+
+    /// The origin flight and the validation set's summary, and whether the
+    /// validation flights were skipped. Once the best network is perfect on
+    /// the validation set and within the tolerance from the origin, a
+    /// network whose origin flight misses the tolerance cannot replace it:
+    /// its validation flights are skipped (the row's `val_flights` is 0).
+    /// The selection is the same as with them.
+    fn fly(
+        &self,
+        net: &ActorNet,
+        md: &Metadata,
+        info: &RunInfo,
+        episode: u64,
+    ) -> Result<(Flight, ValidationSummary, bool), EvalError> {
+        let may_skip = !info.eval_all
+            && !self.vset.is_empty()
+            && info.perfect_since.is_some_and(|p| episode > p);
+        if !may_skip {
+            let (f, val) = self
+                .pool
+                .install(|| fly_evaluation(net, md, Precision::F64, &self.vset))?;
+            return Ok((f, val, false));
+        }
+        let f = fly_origin(net, md, Precision::F64)?;
+        if validation_can_matter(info.best.as_ref().map(|b| &b.score), &f) {
+            let val = self
+                .pool
+                .install(|| fly_summary(net, md, Precision::F64, &self.vset))?;
+            Ok((f, val, false))
+        } else {
+            Ok((f, ValidationSummary::of(&[]), true))
+        }
+    }
 }
