@@ -145,9 +145,13 @@ struct CollectArgs {
 
 #[derive(Debug, Args)]
 struct PatternArgs {
-    /// Policy files.
-    #[arg(required = true)]
+    /// Policy files (each flown deterministically from the origin).
+    #[arg(required_unless_present = "flight")]
     policies: Vec<PathBuf>,
+    /// A flight CSV `t,x,y,theta,u,v,w,tau` to classify as it is (e.g.
+    /// `glider simulate`'s output); repeatable.
+    #[arg(long)]
+    flight: Vec<PathBuf>,
     /// Print the features as JSON.
     #[arg(long)]
     json: bool,
@@ -375,34 +379,47 @@ fn collect(a: CollectArgs) -> Result<()> {
     Ok(())
 }
 
+fn pattern_line(name: &str, v: &pattern::Verdict, json: bool) -> String {
+    if json {
+        return serde_json::json!({"policy": name, "verdict": v}).to_string();
+    }
+    let ft = &v.features;
+    format!(
+        "{name}: {} (glide share {:.2}, monotonicity {:.2}, w_cv {:.2}, w reversals {}, half turns {:.1}; tau_sd {:.2}; halves {} / {})",
+        v.pattern.name(),
+        ft.glide_share,
+        ft.monotonicity,
+        ft.w_cv,
+        ft.w_reversals,
+        ft.half_turns,
+        ft.tau_sd,
+        v.first_half.name(),
+        v.second_half.name()
+    )
+}
+
 fn pattern_cmd(a: PatternArgs) -> Result<()> {
     let mut out = std::io::stdout();
     for p in &a.policies {
         let bytes = trainer::eval::read_policy(p)?;
         let f = trainer::eval::fly(bytes.as_bytes(), 0.0, 0.0, trainer::eval::Precision::F64)?;
         let v = pattern::classify(&f.rows);
-        if a.json {
-            writeln!(
-                out,
-                "{}",
-                serde_json::json!({"policy": p.display().to_string(), "verdict": v})
-            )?;
-        } else {
-            let ft = &v.features;
-            writeln!(
-                out,
-                "{}: {} (glide {:.2}, w_cv {:.2}, tau_sd {:.2}, tau switches {}, half turns {:.1}; halves {} / {})",
-                p.display(),
-                v.pattern.name(),
-                ft.glide_fraction,
-                ft.w_cv,
-                ft.tau_sd,
-                ft.tau_switches,
-                ft.half_turns,
-                v.first_half.name(),
-                v.second_half.name()
-            )?;
-        }
+        writeln!(
+            out,
+            "{}",
+            pattern_line(&p.display().to_string(), &v, a.json)
+        )?;
+    }
+    for p in &a.flight {
+        let t = trainer::plot::flight::Trajectory::read(p)
+            .with_context(|| format!("{}: not a flight CSV", p.display()))?;
+        let rows: Vec<Vec<f64>> = t.rows.iter().map(|r| r.to_vec()).collect();
+        let v = pattern::classify(&rows);
+        writeln!(
+            out,
+            "{}",
+            pattern_line(&p.display().to_string(), &v, a.json)
+        )?;
     }
     Ok(())
 }

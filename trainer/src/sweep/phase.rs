@@ -1,6 +1,7 @@
 //! `phase.svg`, like the paper's Fig. 3: (a) the time-optimal flight
 //! patterns over (ρ*, β) — triangles bounding, squares tumbling, a star
-//! mixed, a cross undetermined — with the line I = ρ*·β = 30 dashed;
+//! mixed, a diamond fluttering (in the legend only when a cell flutters), a
+//! cross undetermined — with the line I = ρ*·β = 30 dashed;
 //! (b) T of the time-optimal and (c) E of the energy-optimal cells against
 //! β, symbols coloured by ρ* as in the paper (filled: the flight lands
 //! within 0.1 and 1°; open: it does not).
@@ -52,6 +53,17 @@ fn tick(v: &f64) -> String {
     s.to_string()
 }
 
+/// A log axis's tick label only at 1, 2 and 5 times a power of ten (the
+/// others crowd together at the top of a decade).
+fn tick125(v: &f64) -> String {
+    let m = *v / 10f64.powf(v.log10().floor());
+    if [1.0, 2.0, 5.0].iter().any(|k| (m - k).abs() < 1e-6) {
+        tick(v)
+    } else {
+        String::new()
+    }
+}
+
 /// A log range around the positive values of `v`.
 fn log_range(v: impl Iterator<Item = f64> + Clone) -> std::ops::Range<f64> {
     let lo = v.clone().filter(|x| *x > 0.0).fold(f64::INFINITY, f64::min);
@@ -71,6 +83,10 @@ fn star(x: i32, y: i32) -> Vec<(i32, i32)> {
             (x + (r * a.cos()) as i32, y + (r * a.sin()) as i32)
         })
         .collect()
+}
+
+fn diamond(x: i32, y: i32) -> Vec<(i32, i32)> {
+    vec![(x, y - 8), (x + 7, y), (x, y + 8), (x - 7, y)]
 }
 
 fn rhos(cells: &[&CellSummary]) -> Vec<f64> {
@@ -93,7 +109,10 @@ impl PhaseFigure<'_> {
             .filter(|c| c.objective == Objective::Time)
             .collect();
         let rr = log_range(self.s.cells.iter().map(|c| c.rho));
+        // Room below the lowest β for the legend (lower left), so that it
+        // covers no cell.
         let br = log_range(self.s.cells.iter().map(|c| c.beta));
+        let br = (br.start / 3.5)..br.end;
         let mut ch = ChartBuilder::on(area)
             .caption("(a) time-optimal flight pattern", ("sans-serif", 18))
             .margin(12)
@@ -104,8 +123,11 @@ impl PhaseFigure<'_> {
         ch.configure_mesh()
             .x_desc("rho*")
             .y_desc("beta")
-            .x_label_formatter(&tick)
-            .y_label_formatter(&tick)
+            .x_labels(30)
+            .y_labels(30)
+            .max_light_lines(0)
+            .x_label_formatter(&tick125)
+            .y_label_formatter(&tick125)
             .draw()
             .map_err(msg)?;
         // Legend entries of the symbols (black; the colours are rho*).
@@ -122,6 +144,12 @@ impl PhaseFigure<'_> {
             .map_err(msg)?
             .label("mixed")
             .legend(move |(a, b)| Polygon::new(star(a + 10, b), k));
+        if cells.iter().any(|c| c.pattern == Some(Pattern::Fluttering)) {
+            ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(msg)?
+                .label("fluttering")
+                .legend(move |(a, b)| Polygon::new(diamond(a + 10, b), k));
+        }
         ch.draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
             .map_err(msg)?
             .label("not flown (open circle)")
@@ -151,6 +179,9 @@ impl PhaseFigure<'_> {
                 )),
                 Some(Pattern::Mixed) => {
                     ch.draw_series(std::iter::once(at + Polygon::new(star(0, 0), fill)))
+                }
+                Some(Pattern::Fluttering) => {
+                    ch.draw_series(std::iter::once(at + Polygon::new(diamond(0, 0), fill)))
                 }
                 Some(Pattern::Undetermined) => {
                     ch.draw_series(std::iter::once(at + Cross::new((0, 0), 6, st)))
