@@ -107,12 +107,13 @@ mod state;
 #[cfg(feature = "std")]
 mod std_support;
 mod validate;
+mod view;
 
 pub use control::{observation, squash};
 pub use crc::crc32;
 pub use format::{
     encode_into, encoded_len, DecodeError, EncodeError, Evaluation, Metadata, Objective,
-    PolicyParts, PolicyView, FORMAT_VERSION, MAGIC, MAX_NAME_LEN,
+    PolicyParts, FORMAT_VERSION, MAGIC, MAX_NAME_LEN,
 };
 pub use mlp::{dense, forward_dyn, Activation, Arch, ArchError, ShapeError, MAX_HIDDEN_LAYERS};
 pub use policy::{Controller, Policy, Policy2, Policy3};
@@ -120,3 +121,4 @@ pub use state::{check_state, StateError, STATE_LIMIT};
 #[cfg(feature = "std")]
 pub use std_support::{encode, AlignedBytes, DynController, PolicySpec};
 pub use validate::{check_params, MAX_DT, MAX_H, MAX_PARAM_ABS, MAX_PREACTIVATION, MIN_DT, MIN_H};
+pub use view::PolicyView;

@@ -5,9 +5,10 @@ use glider_core::{State, N_FEATURES};
 
 use crate::control::{observation, squash};
 
-use crate::format::{DecodeError, Metadata, PolicyView};
+use crate::format::{DecodeError, Metadata};
 use crate::mlp::{dense_layer, standardise_into, Activation};
 use crate::state::{check_state, StateError};
+use crate::view::PolicyView;
 
 /// A validated policy whose sizes are fixed at compile time:
 /// `IN → H1 → H2 → H3 → OUT`, where a hidden width of 0 means "no such

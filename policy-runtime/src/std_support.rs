@@ -10,9 +10,10 @@ use glider_core::{State, N_FEATURES};
 
 use crate::control::observation;
 
-use crate::format::{encode_into, encoded_len, EncodeError, Metadata, PolicyParts, PolicyView};
+use crate::format::{encode_into, encoded_len, EncodeError, Metadata, PolicyParts};
 use crate::mlp::{Arch, ShapeError};
 use crate::state::{check_state, StateError};
+use crate::view::PolicyView;
 
 /// Everything a policy file holds, owned — what the trainer exports.
 #[derive(Clone, Debug, PartialEq)]
