@@ -6,11 +6,12 @@ use std::io::Write;
 use std::path::PathBuf;
 use trainer::algos::racer::Config;
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
-use trainer::sweep::collect::{write_summary, CollectOptions, HELD_OUT_FLIGHTS};
+use trainer::sweep::collect::{CollectOptions, HELD_OUT_FLIGHTS};
 use trainer::sweep::plan::{
     parse_list, parse_num, parse_objective, Budget, Grid, Plan, CONFIG_FILE, ENERGY_CONFIG_FILE,
     INIT_POLICY_FILE, TIME_CONFIG_FILE,
 };
+use trainer::sweep::report::write_summary;
 use trainer::sweep::run::{run_all, RunOptions};
 use trainer::sweep::slurm::{write_scripts, SlurmOptions};
 use trainer::sweep::{cell, pattern};

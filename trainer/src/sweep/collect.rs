@@ -5,9 +5,8 @@
 use super::cell::{state, CellState};
 use super::pattern::{classify, Pattern, Verdict};
 use super::plan::{Objective, Plan};
-use super::SweepError;
 use crate::flight::eval::{fly, read_policy, Precision};
-use crate::fsio::{read_text, write_atomic, MAX_CONFIG_BYTES};
+use crate::fsio::{read_text, MAX_CONFIG_BYTES};
 use crate::robustness::report::{TOL_THETA_DEG, TOL_X};
 use crate::robustness::{Condition, StartSet, Study};
 use serde::Serialize;
@@ -306,23 +305,4 @@ pub fn markdown(s: &Summary) -> String {
         );
     }
     m
-}
-
-/// Runs `collect` and writes `summary.json`, `summary.md` and `phase.svg`
-/// into `dir`.
-///
-/// # Errors
-/// Writing the files.
-pub fn write_summary(dir: &Path, plan: &Plan, opts: CollectOptions) -> Result<Summary, SweepError> {
-    let s = collect(dir, plan, opts);
-    let json = dir.join("summary.json");
-    let text =
-        serde_json::to_string_pretty(&s).map_err(|e| SweepError::Invalid(e.to_string()))? + "\n";
-    write_atomic(&json, text.as_bytes()).map_err(|e| SweepError::io(&json, e))?;
-    let md = dir.join("summary.md");
-    write_atomic(&md, markdown(&s).as_bytes()).map_err(|e| SweepError::io(&md, e))?;
-    let svg = dir.join("phase.svg");
-    super::phase::phase_svg(&s, &svg)
-        .map_err(|e| SweepError::Invalid(format!("{}: {e}", svg.display())))?;
-    Ok(s)
 }

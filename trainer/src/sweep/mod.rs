@@ -4,7 +4,7 @@
 //! resumed by spawning the `glider` executable ([`cell`]), every unfinished
 //! cell on this machine ([`run`]) or as a Slurm job array ([`slurm`]), and
 //! the flights, flight patterns and Fig. 3 of the finished cells
-//! ([`collect`], [`pattern`], [`phase`]).
+//! ([`collect`], [`pattern`], [`phase`], written by [`report`]).
 //!
 //! The sweep talks to the trainer only through the `glider train` command
 //! line and the files a run leaves (its run directory, the policy file and
@@ -15,6 +15,7 @@ pub mod collect;
 pub mod pattern;
 pub mod phase;
 pub mod plan;
+pub mod report;
 pub mod run;
 pub mod slurm;
 
