@@ -3,7 +3,7 @@
 //!
 //! Everything here is glider-core's and the trainer's code: the body
 //! ([`Params`], or the episode's Ψ-randomised body of `glider train
-//! --randomize-model`, [`trainer::randomize::episode_body`]), the task
+//! --randomize-model`, [`trainer::common::randomize::episode_body`]), the task
 //! ([`TaskConfig`], [`Episode::step_torque`]: the paper's rewards), the start
 //! ([`training_start`] from four uniforms of a ChaCha8 generator, as the
 //! trainer draws them), the observation ([`policy_runtime::observation`]) and
@@ -152,7 +152,7 @@ impl Settings {
         }
         let mut cfg = self.cfg.clone();
         cfg.shared.seed = seed;
-        trainer::randomize::episode_body(&cfg, episode)
+        trainer::common::randomize::episode_body(&cfg, episode)
             .map_err(|e| CoreError::Setting(e.to_string()))
     }
 }

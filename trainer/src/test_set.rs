@@ -5,10 +5,10 @@
 //! so that it does not depend on [`crate::robustness`].
 
 use crate::common::run::RunError;
+use crate::common::validation::TEST_SEED;
 use crate::flight::eval::Precision;
 use crate::robustness::report::{summarise, ConditionSummary};
 use crate::robustness::{run, Condition, StartSet, Study};
-use crate::validation::TEST_SEED;
 use serde::Serialize;
 
 /// Flights of the test set flown for the JSON report (the flights of

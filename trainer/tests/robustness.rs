@@ -5,8 +5,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use trainer::common::randomize::lognormal_factor;
 use trainer::flight::eval::{fly, read_policy, Precision};
-use trainer::robustness::{lognormal_factor, run, Condition, StartSet, Study};
+use trainer::robustness::{run, Condition, StartSet, Study};
 
 fn policy() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../policies/time-b0.1-r200.policy")

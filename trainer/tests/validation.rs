@@ -8,11 +8,11 @@ mod common;
 use common::glider;
 use std::path::{Path, PathBuf};
 use trainer::algos::racer::{Config, Racer};
+use trainer::common::randomize::episode_factors;
+use trainer::common::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};
 use trainer::common::Algorithm;
 use trainer::common::Shared;
-use trainer::randomize::episode_factors;
 use trainer::robustness::{train_starts, Condition, StartSet, Study};
-use trainer::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_SEED};
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("glider-val-{}-{name}", std::process::id()));
@@ -152,7 +152,7 @@ fn randomised_models_depend_on_seed_and_episode_only() {
     let nominal = Config::default();
     assert_eq!(episode_factors(&nominal, 17), [1.0; 6]);
     assert_eq!(
-        trainer::randomize::episode_body(&nominal, 17).unwrap(),
+        trainer::common::randomize::episode_body(&nominal, 17).unwrap(),
         nominal.body().unwrap()
     );
     // The first episode of a randomised run flies another body than the
@@ -355,7 +355,7 @@ fn evaluations_are_the_same_on_one_and_two_threads() {
 
 #[test]
 fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
-    use trainer::validation::confirmation_set;
+    use trainer::common::validation::confirmation_set;
     let plain = Config::default();
     assert!(confirmation_set(&plain).is_empty());
     let cfg = Config {
@@ -390,8 +390,8 @@ fn the_confirmation_set_is_disjoint_and_leaves_the_validation_set_alone() {
 
 #[test]
 fn confirmation_misses_rank_the_networks_perfect_on_the_validation_set() {
+    use trainer::common::validation::{score, score_confirmed, ValidationSummary};
     use trainer::flight::eval::{Flight, Precision};
-    use trainer::validation::{score, score_confirmed, ValidationSummary};
     let flight = |x_t: f64, theta: f64, t: f64| Flight {
         outcome: "landed".into(),
         x_t,
@@ -448,7 +448,7 @@ fn confirmation_misses_rank_the_networks_perfect_on_the_validation_set() {
     assert!(lucky < off);
     // Only a network with no validation miss is confirmed, and only with a
     // confirmation set.
-    use trainer::validation::needs_confirmation;
+    use trainer::common::validation::needs_confirmation;
     assert!(needs_confirmation(&summary(32, 32, 1.0), 96));
     assert!(!needs_confirmation(&summary(32, 31, 1.0), 96));
     assert!(!needs_confirmation(&summary(32, 32, 1.0), 0));

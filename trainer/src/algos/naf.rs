@@ -27,7 +27,7 @@ pub mod config;
 
 pub use config::Config;
 
-use crate::common::env::{is_terminal, Flight};
+use crate::common::env::{is_terminal, TrainingFlight};
 use crate::common::evaluate::Actor;
 use crate::common::memory::{Memory, Stored};
 use crate::common::net::{Adam, AdamSettings, Mlp, Tape};
@@ -312,7 +312,7 @@ impl Algorithm for Naf {
     }
 
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
-        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
+        let mut flight = TrainingFlight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let mut ep = NafEpisode {
             obs: Vec::new(),
             action: Vec::new(),

@@ -27,7 +27,7 @@ pub mod config;
 
 pub use config::Config;
 
-use crate::common::env::{is_terminal, Flight};
+use crate::common::env::{is_terminal, TrainingFlight};
 use crate::common::evaluate::Actor;
 use crate::common::net::{Adam, AdamSettings, Mlp, Tape};
 use crate::common::rollout::{Rollout, RolloutStep};
@@ -335,7 +335,7 @@ impl Algorithm for Ppo {
     }
 
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
-        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
+        let mut flight = TrainingFlight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let norm = self.norm.clone();
         let sigma = self.sigma();
         let outcome = loop {

@@ -62,7 +62,7 @@ pub use loss::{
     sigma_param_for, softplus, surrogate, update_beta, SampleIn, SampleOut,
 };
 
-use crate::common::env::Flight;
+use crate::common::env::TrainingFlight;
 use crate::common::evaluate::Actor;
 use crate::common::memory::{Memory, Stored};
 use crate::common::net::{Adam, AdamSettings, Mlp};
@@ -496,7 +496,7 @@ impl Algorithm for Racer {
         if self.cfg.lockstep {
             return self.run_episode_lockstep();
         }
-        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
+        let mut flight = TrainingFlight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let mut st = StoredEpisode::empty();
         let outcome = loop {
             let sigma = self.sigma();

@@ -490,7 +490,7 @@ fn fly(a: FlyArgs) -> Result<()> {
             // Flight i's own stream.
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(a.seed);
             rng.set_stream(i);
-            std::array::from_fn(|_| trainer::robustness::lognormal_factor(&mut rng, a.sigma))
+            std::array::from_fn(|_| trainer::common::randomize::lognormal_factor(&mut rng, a.sigma))
         };
         if i > 0 {
             c.reset()?;

@@ -1,20 +1,12 @@
 //! `glider simulate`.
 use anyhow::{bail, Result};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use glider_core::{Objective, State, TaskConfig};
 use std::io::Write as _;
 use std::path::PathBuf;
+use trainer::flight::eval::Precision;
 use trainer::flight::meta::{write_trajectory, FlightMeta, COLUMNS};
 use trainer::flight::simulate::{simulate_from, summary, Schedule, SimSpec};
-
-/// Floating-point precision of a simulation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Precision {
-    /// What flies on the microcontroller.
-    F32,
-    /// Double precision.
-    F64,
-}
 
 /// Fly a glider under a given torque schedule and write its trajectory.
 #[derive(Debug, Args)]

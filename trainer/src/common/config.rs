@@ -58,18 +58,18 @@ pub struct Shared {
     /// episode, the warm-up ends once the run has flown `memory_size` steps.
     pub warmup_steps: usize,
     /// Starts in the validation set on which every evaluation scores the
-    /// network (`evals.csv`, `--keep-best`; [`crate::validation`]; 32, 0:
+    /// network (`evals.csv`, `--keep-best`; [`crate::common::validation`]; 32, 0:
     /// the origin flight alone).
     pub validation_starts: usize,
     /// Seed of the validation set (2,000,003; not the training seed nor
-    /// [`crate::validation::TEST_SEED`]).
+    /// [`crate::common::validation::TEST_SEED`]).
     pub validation_seed: u64,
     /// Starts of a second, disjoint set flown only for networks perfect on
     /// the validation set, whose misses then rank them (0: none;
-    /// [`crate::validation`]).
+    /// [`crate::common::validation`]).
     pub validation_confirm: usize,
     /// σ of the log-normal factor on each parameter of Ψ drawn for every
-    /// training episode (`--randomize-model`; [`crate::randomize`]); also the
+    /// training episode (`--randomize-model`; [`crate::common::randomize`]); also the
     /// validation flights' model (0: the nominal model).
     pub randomize_model: f64,
     /// Terminal-reward weight K of the training reward, K·(exp(−Δx²) +
@@ -80,7 +80,7 @@ pub struct Shared {
     pub terminal_weight: Option<f64>,
     /// Weight W of the running cost in the training reward: each step's
     /// reward is progress − W·cost (Δt time, τ²Δt energy) plus the landing
-    /// bonus ([`crate::common::env::Flight::step`]). `None` (default): the
+    /// bonus ([`crate::common::env::TrainingFlight::step`]). `None` (default): the
     /// paper's, 1. Like `terminal_weight`, only the training reward and the
     /// logged return depend on it.
     pub cost_weight: Option<f64>,
@@ -110,8 +110,8 @@ impl Default for Shared {
             threads: 2,
             checkpoint_every: 200,
             warmup_steps: 1 << 13,
-            validation_starts: crate::validation::DEFAULT_VALIDATION_STARTS,
-            validation_seed: crate::validation::DEFAULT_VALIDATION_SEED,
+            validation_starts: crate::common::validation::DEFAULT_VALIDATION_STARTS,
+            validation_seed: crate::common::validation::DEFAULT_VALIDATION_SEED,
             validation_confirm: 0,
             randomize_model: 0.0,
             terminal_weight: None,
@@ -227,17 +227,17 @@ impl Shared {
                 self.precision_width_theta
             ));
         }
-        if self.validation_starts > crate::validation::MAX_VALIDATION_STARTS {
+        if self.validation_starts > crate::common::validation::MAX_VALIDATION_STARTS {
             return bad(format!(
                 "validation_starts must be at most {}, got {}",
-                crate::validation::MAX_VALIDATION_STARTS,
+                crate::common::validation::MAX_VALIDATION_STARTS,
                 self.validation_starts
             ));
         }
-        if self.validation_confirm > crate::validation::MAX_VALIDATION_STARTS {
+        if self.validation_confirm > crate::common::validation::MAX_VALIDATION_STARTS {
             return bad(format!(
                 "validation_confirm must be at most {}, got {}",
-                crate::validation::MAX_VALIDATION_STARTS,
+                crate::common::validation::MAX_VALIDATION_STARTS,
                 self.validation_confirm
             ));
         }
@@ -248,14 +248,15 @@ impl Shared {
                     .into(),
             );
         }
-        if self.validation_seed == self.seed || self.validation_seed == crate::validation::TEST_SEED
+        if self.validation_seed == self.seed
+            || self.validation_seed == crate::common::validation::TEST_SEED
         {
             return bad(format!(
                 "validation_seed ({}) must differ from the training seed ({}) and from the \
                  test-set seed {} of `glider robustness --starts train`",
                 self.validation_seed,
                 self.seed,
-                crate::validation::TEST_SEED
+                crate::common::validation::TEST_SEED
             ));
         }
         if self.threads == 0 || self.threads > 64 || self.threads > batch_size {

@@ -151,7 +151,7 @@ pub struct EvalRow {
     /// Energy.
     #[serde(rename = "E", serialize_with = "display")]
     pub e: f64,
-    /// Validation flights flown ([`crate::validation`]; 0 in logs from
+    /// Validation flights flown ([`crate::common::validation`]; 0 in logs from
     /// before the validation set).
     #[serde(default)]
     pub val_flights: u32,
@@ -173,7 +173,7 @@ pub struct EvalRow {
     /// Mean E of the validation flights within 1 and 5° (NaN if none).
     #[serde(default = "nan", rename = "val_mean_E", serialize_with = "display")]
     pub val_mean_e: f64,
-    /// Mean validation error ([`crate::validation::ValidationSummary::mean_err`]).
+    /// Mean validation error ([`crate::common::validation::ValidationSummary::mean_err`]).
     #[serde(default, serialize_with = "display")]
     pub val_mean_err: f64,
     /// Confirmation flights flown (0: none, the network was not perfect on
@@ -196,7 +196,7 @@ impl EvalRow {
         s: &crate::common::EpisodeSummary,
         wall_s: f64,
         f: &crate::flight::eval::Flight,
-        val: &crate::validation::ValidationSummary,
+        val: &crate::common::validation::ValidationSummary,
     ) -> Self {
         Self {
             episode: s.episode,
@@ -224,7 +224,7 @@ impl EvalRow {
     /// The row with the confirmation flights' summary `conf`.
     pub fn with_confirmation(
         mut self,
-        conf: Option<&crate::validation::ValidationSummary>,
+        conf: Option<&crate::common::validation::ValidationSummary>,
     ) -> Self {
         if let Some(c) = conf {
             self.conf_flights = c.flights;

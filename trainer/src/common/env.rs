@@ -10,17 +10,17 @@ use rand::Rng;
 
 /// A training flight in progress.
 #[derive(Debug)]
-pub struct Flight {
+pub struct TrainingFlight {
     ep: Episode<f64>,
     ret: f64,
     cost_weight: Option<f64>,
-    precision: Option<Precision>,
+    precision: Option<PrecisionBonus>,
 }
 
 /// The sharper landing bonus of the training reward
 /// ([`crate::common::Shared::precision_weight`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Precision {
+pub struct PrecisionBonus {
     /// Weight K_p.
     pub weight: f64,
     /// Width w_x of the x term.
@@ -33,7 +33,11 @@ pub struct Precision {
 /// in `s`, with Δx = x_G − x_T and Δθ = θ_G − θ_T (θ_T wrapped into
 /// [0, 2π)); the angle term only inside `task`'s perch window, as in the
 /// paper's bonus ([`TaskConfig::landing_bonus`]).
-pub fn precision_bonus(p: &Precision, task: &TaskConfig<f64>, s: &glider_core::State<f64>) -> f64 {
+pub fn precision_bonus(
+    p: &PrecisionBonus,
+    task: &TaskConfig<f64>,
+    s: &glider_core::State<f64>,
+) -> f64 {
     let dx = (task.x_goal - s.x) / p.width_x;
     let mut b = (-(dx * dx)).exp();
     if s.x > task.perch_lo && s.x < task.perch_hi {
@@ -43,7 +47,7 @@ pub fn precision_bonus(p: &Precision, task: &TaskConfig<f64>, s: &glider_core::S
     p.weight * b
 }
 
-/// What one step of a [`Flight`] gave.
+/// What one step of a [`TrainingFlight`] gave.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Step {
     /// The (unscaled) reward.
@@ -52,10 +56,10 @@ pub struct Step {
     pub outcome: Option<Outcome>,
 }
 
-impl Flight {
+impl TrainingFlight {
     /// Episode `episode` (0-based) of a run with `cfg`, from a random start:
     /// four uniform numbers from `rng`. The body is the nominal one, or this
-    /// episode's randomised one ([`crate::randomize::episode_body`], which
+    /// episode's randomised one ([`crate::common::randomize::episode_body`], which
     /// draws nothing from `rng`).
     ///
     /// # Errors
@@ -66,7 +70,7 @@ impl Flight {
         episode: u64,
         rng: &mut G,
     ) -> Result<Self, TrainError> {
-        let params: Params<f64> = crate::randomize::episode_body(cfg, episode)?;
+        let params: Params<f64> = crate::common::randomize::episode_body(cfg, episode)?;
         let shared = cfg.shared();
         let task: TaskConfig<f64> = shared.task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
@@ -75,7 +79,7 @@ impl Flight {
             ep,
             ret: 0.0,
             cost_weight: shared.cost_weight,
-            precision: shared.precision_weight.map(|weight| Precision {
+            precision: shared.precision_weight.map(|weight| PrecisionBonus {
                 weight,
                 width_x: shared.precision_width_x,
                 width_theta: shared.precision_width_theta.to_radians(),
@@ -165,7 +169,7 @@ mod tests {
     /// `action`.
     fn rewards(cfg: &racer::Config, seed: u64, action: f32) -> (Vec<f64>, Outcome) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut f = Flight::start(cfg, 0, &mut rng).unwrap();
+        let mut f = TrainingFlight::start(cfg, 0, &mut rng).unwrap();
         let mut r = Vec::new();
         loop {
             let s = f.step(action).unwrap();
@@ -261,7 +265,7 @@ mod tests {
             ..with(Some(30.0))
         };
         let (wide_r, _) = rewards(&wide, 3, 0.0);
-        let mut f = Flight::start(&wide, 0, &mut rng).unwrap();
+        let mut f = TrainingFlight::start(&wide, 0, &mut rng).unwrap();
         while f.step(0.0).unwrap().outcome.is_none() {}
         let p = f.precision.unwrap();
         let b = precision_bonus(&p, f.ep.task(), f.ep.state());
@@ -271,7 +275,7 @@ mod tests {
         // The bonus itself: 2·K_p at the perch, falling off within the widths.
         let cfg = with(Some(30.0));
         let task = cfg.shared().task();
-        let p = Precision {
+        let p = PrecisionBonus {
             weight: 30.0,
             width_x: 0.25,
             width_theta: 2.5f64.to_radians(),

@@ -12,7 +12,7 @@
 use crate::common::net::Mlp;
 use crate::common::standardize::Standardizer;
 use crate::common::{AlgoConfig, Algorithm};
-use crate::flight::eval::{fly_with, EvalError, Flight, Precision};
+use crate::flight::eval::EvalError;
 use policy_runtime::{
     encode, forward_dyn, Activation, AlignedBytes, Arch, Evaluation, Metadata, PolicySpec,
     StateError,
@@ -219,16 +219,4 @@ impl ActorNet {
             Err(StateError::NonFiniteAction)
         }
     }
-}
-
-/// One deterministic flight of `algo`'s actor from rest at the origin, at
-/// the body precision `precision`: the flight of its exported policy file.
-///
-/// # Errors
-/// [`EvalError::Untrained`], a refused state.
-pub fn evaluate<A: Algorithm>(algo: &A, precision: Precision) -> Result<Flight, EvalError> {
-    let actor = algo.actor().ok_or(EvalError::Untrained)?;
-    let mut net = ActorNet::new(&actor)?;
-    let md = metadata(algo);
-    fly_with(&mut |s| net.torque(s), &md, 0.0, 0.0, precision)
 }

@@ -6,6 +6,8 @@
 //! | [`memory`] | the episodic replay memory (Racer, NAF) |
 //! | [`rollout`] | the on-policy batch and GAE(λ) (PPO) |
 //! | [`standardize`] | the observation standardiser and the reward scale |
+//! | [`randomize`] | the per-episode randomised body (log-normal factors on Ψ) |
+//! | [`validation`] | the held-out validation, confirmation and test starts, and the scores that select a network on them |
 //! | [`env`](mod@env) | one training flight in the environment: start, observation, action noise, step |
 //! | [`evaluate`] | the exported actor: policy file contents and deterministic flights through `policy-runtime`'s forward pass |
 //! | [`checkpoint`] | the checkpoint file: a header naming the algorithm, CRC, postcard body |
@@ -25,9 +27,11 @@ pub mod env;
 pub mod evaluate;
 pub mod memory;
 pub mod net;
+pub mod randomize;
 pub mod rollout;
 pub mod run;
 pub mod standardize;
+pub mod validation;
 
 pub use config::{
     in_range, positive, AlgoConfig, Shared, MAX_COST_WEIGHT, MAX_HIDDEN_WIDTH, MAX_NETWORK_PARAMS,

@@ -2,7 +2,7 @@
 //! episode flies a body whose closure Ψ = {A, B, μ, ν, C_T, C_R} is the
 //! paper's with every parameter multiplied by its own factor ξ from the
 //! log-normal of `glider robustness`
-//! ([`crate::robustness::lognormal_factor`]: mean 1, standard deviation σ).
+//! ([`lognormal_factor`]: mean 1, standard deviation σ).
 //!
 //! The factors of episode k come from a generator of their own, seeded by
 //! the config's `seed` on stream [`MODEL_STREAM`] + k: a function of the seed
@@ -11,10 +11,22 @@
 //! σ = 0 nothing is drawn and the run is bit for bit the nominal one.
 
 use crate::common::{AlgoConfig, TrainError};
-use crate::robustness::lognormal_factor;
 use glider_core::{Closure, Params};
+use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One log-normal factor ξ with mean 1 and standard deviation `sigma`:
+/// ln ξ ~ N(−s²/2, s²), s² = ln(1 + σ²). σ = 0 gives exactly 1.
+pub fn lognormal_factor(rng: &mut impl Rng, sigma: f64) -> f64 {
+    if sigma == 0.0 {
+        return 1.0;
+    }
+    let s2 = (1.0 + sigma * sigma).ln();
+    let z: f64 = StandardNormal.sample(rng);
+    (-0.5 * s2 + s2.sqrt() * z).exp()
+}
 
 /// The first stream of the model generator (episode k uses this + k).
 pub const MODEL_STREAM: u64 = 1 << 62;

@@ -16,12 +16,12 @@
 use crate::common::checkpoint::{parse_run_id, RunMark};
 use crate::common::csvlog::{EpisodeRow, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
+use crate::common::validation::{
+    best_leaves_origin_only, confirmation_set, Score, ValidationStart, ValidationSummary,
+};
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::flight::eval::{EvalError, Flight, Precision};
 use crate::fsio::{check_output, read_text, write_atomic, MAX_CONFIG_BYTES};
-use crate::validation::{
-    best_leaves_origin_only, confirmation_set, Score, ValidationStart, ValidationSummary,
-};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -134,7 +134,7 @@ pub struct RunInfo {
     pub eval_every: u64,
     /// Fly the validation set at every evaluation, also where its flights
     /// cannot change the selection (`--eval-all`; see
-    /// [`validation_can_matter`](crate::validation::validation_can_matter)). The selection and the training are the
+    /// [`validation_can_matter`](crate::common::validation::validation_can_matter)). The selection and the training are the
     /// same either way; only the `val_*` columns of those rows differ.
     #[serde(default)]
     pub eval_all: bool,
@@ -215,7 +215,7 @@ pub use eval::{actor_net, evaluate, fly_evaluation, fly_origin, fly_summary};
 pub struct Best {
     /// The episode after which it was taken.
     pub episode: u64,
-    /// Its [`score`](crate::validation::score).
+    /// Its [`score`](crate::common::validation::score).
     pub score: Score,
     /// The flight.
     pub flight: Flight,

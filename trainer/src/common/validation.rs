@@ -37,9 +37,9 @@
 //! before the validation set: within 0.1 and 1° the least T or E, else the
 //! distance to that tolerance max(|x_T − 100|/0.1, |θ_T − 45°|/1°).
 
+use crate::common::randomize::lognormal_factor;
 use crate::common::AlgoConfig;
 use crate::flight::eval::{fly_from, fly_with_from, EvalError, Flight, Precision};
-use crate::robustness::lognormal_factor;
 use glider_core::{training_start, Outcome, State};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

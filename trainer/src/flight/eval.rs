@@ -204,7 +204,7 @@ pub fn fly_with(
 /// state, with the closure Ψ = {A, B, μ, ν, C_T, C_R} of the body
 /// multiplied by `xi` (all ones: the nominal model; then a start at rest
 /// gives [`fly_with`]'s flight bit for bit). The validation flights of
-/// training use it ([`crate::validation`]).
+/// training use it ([`crate::common::validation`]).
 ///
 /// # Errors
 /// As [`fly_with`] (the start is not checked here beyond what the

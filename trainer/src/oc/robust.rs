@@ -13,7 +13,7 @@ use rand::Rng;
 /// The six log-normal factors (A, B, μ, ν, C_T, C_R) of one draw with
 /// relative standard deviation `sigma`, as `glider robustness` draws them.
 pub fn lognormal_factors<G: Rng>(rng: &mut G, sigma: f64) -> [f64; 6] {
-    std::array::from_fn(|_| crate::robustness::lognormal_factor(rng, sigma))
+    std::array::from_fn(|_| crate::common::randomize::lognormal_factor(rng, sigma))
 }
 
 /// Where one flight ended.

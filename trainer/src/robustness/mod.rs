@@ -20,11 +20,11 @@ pub mod report;
 use flight::Pilot;
 pub use flight::{fly_perturbed, FlightRecord, Path2};
 
+use crate::common::randomize::lognormal_factor;
 use crate::flight::eval::{EvalError, Precision};
 use glider_core::{height_above_ground, training_start, State};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -151,17 +151,6 @@ impl Condition {
     }
 }
 
-/// One log-normal factor ξ with mean 1 and standard deviation `sigma`:
-/// ln ξ ~ N(−s²/2, s²), s² = ln(1 + σ²). σ = 0 gives exactly 1.
-pub fn lognormal_factor(rng: &mut impl Rng, sigma: f64) -> f64 {
-    if sigma == 0.0 {
-        return 1.0;
-    }
-    let s2 = (1.0 + sigma * sigma).ln();
-    let z: f64 = StandardNormal.sample(rng);
-    (-0.5 * s2 + s2.sqrt() * z).exp()
-}
-
 /// Where the flights start.
 #[derive(Clone, Debug, PartialEq)]
 pub enum StartSet {
@@ -275,7 +264,7 @@ impl StartSet {
 
 /// The starts of the first `n` flights of `glider robustness --starts train
 /// --seed SEED` in a condition without model noise (σ = 0, which draws no
-/// ξ): with the default seed [`crate::validation::TEST_SEED`], the test set
+/// ξ): with the default seed [`crate::common::validation::TEST_SEED`], the test set
 /// that the validation set of training is disjoint from.
 pub fn train_starts(seed: u64, n: u64) -> Vec<State<f64>> {
     (0..n)

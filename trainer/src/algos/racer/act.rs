@@ -3,7 +3,7 @@
 //! action and what is stored of it, and the end of the episode.
 
 use super::{Racer, StoredEpisode, N_OUTPUTS, OUT_L, OUT_M, OUT_V};
-use crate::common::env::{is_terminal, Flight};
+use crate::common::env::{is_terminal, TrainingFlight};
 use crate::common::net::Mlp;
 use crate::common::standardize::Standardizer;
 use crate::common::{truncated_normal, EpisodeSummary, TrainError};
@@ -31,7 +31,7 @@ pub(super) fn act_step(
     norm: Option<&Standardizer>,
     sigma: f64,
     rng: &mut ChaCha8Rng,
-    flight: &mut Flight,
+    flight: &mut TrainingFlight,
     st: &mut StoredEpisode,
 ) -> Result<Option<Outcome>, TrainError> {
     let obs = flight.observation();
@@ -78,7 +78,7 @@ impl Racer {
     /// after a truncation), the counters, and the episode stored.
     pub(super) fn finish_episode(
         &mut self,
-        flight: Flight,
+        flight: TrainingFlight,
         mut st: StoredEpisode,
         outcome: Outcome,
     ) -> Result<EpisodeSummary, TrainError> {

@@ -27,7 +27,7 @@
 
 use super::act::act_step;
 use super::{part_gradient, refresh_sampled, Racer, StoredEpisode, Worker};
-use crate::common::env::Flight;
+use crate::common::env::TrainingFlight;
 use crate::common::{EpisodeSummary, TrainError};
 use glider_core::Outcome;
 use rand_chacha::ChaCha8Rng;
@@ -38,7 +38,7 @@ struct ActorSide<'a> {
     memory: &'a mut crate::common::memory::Memory<StoredEpisode>,
     pending: &'a mut Vec<(usize, usize)>,
     rng: &'a mut ChaCha8Rng,
-    flight: &'a mut Flight,
+    flight: &'a mut TrainingFlight,
     st: &'a mut StoredEpisode,
     worker: &'a mut Worker,
     result: Option<Result<Option<Outcome>, TrainError>>,
@@ -47,7 +47,7 @@ struct ActorSide<'a> {
 impl Racer {
     /// One training episode in the lockstep schedule (module docs).
     pub(super) fn run_episode_lockstep(&mut self) -> Result<EpisodeSummary, TrainError> {
-        let mut flight = Flight::start(&self.cfg, self.episodes, &mut self.rng)?;
+        let mut flight = TrainingFlight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let mut st = StoredEpisode::empty();
         let mut pending: Vec<(usize, usize)> = Vec::new();
         self.ensure_workers();

@@ -8,12 +8,12 @@ use super::checkpointer::Clock;
 use super::{Best, RunError, RunInfo};
 use crate::common::csvlog::{EvalRow, Log};
 use crate::common::evaluate::{metadata, ActorNet};
-use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
-use crate::flight::eval::{EvalError, Flight, Precision};
-use crate::validation::{
+use crate::common::validation::{
     best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_confirmed,
     validation_can_matter, validation_set, ValidationStart, ValidationSummary,
 };
+use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
+use crate::flight::eval::{EvalError, Flight, Precision};
 use glider_core::Objective;
 use policy_runtime::Metadata;
 use std::path::Path;
