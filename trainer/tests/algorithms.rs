@@ -4,7 +4,7 @@
 //! another with a clear message, and `glider train` refuses an unknown
 //! `--algo` or another algorithm's config field before anything runs.
 mod common;
-use common::glider;
+use common::{glider, tmp};
 use std::path::PathBuf;
 use trainer::algos::{naf, ppo, racer};
 use trainer::common::Algorithm;
@@ -40,13 +40,6 @@ fn ppo_tiny(seed: u64) -> ppo::Config {
         gamma: 1.0,
         ..ppo::Config::default()
     }
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-algos-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Mean |x_T − 100| of episodes `lo..hi` of a run of `steps` environment steps.

@@ -2,15 +2,8 @@
 //! a killed run equals the uninterrupted run bit for bit, the exported policy
 //! and its evaluation JSON.
 mod common;
-use common::glider;
-use std::path::{Path, PathBuf};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{glider, tmp};
+use std::path::Path;
 
 const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\ncheckpoint_every = 4\n";
 

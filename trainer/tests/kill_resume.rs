@@ -4,7 +4,10 @@
 //! temporary file; complete but not renamed), then resumed, ends with exactly
 //! the bits of the uninterrupted run: the policy file, `episodes.csv` and
 //! `evals.csv` (its wall-clock column aside).
-use std::path::{Path, PathBuf};
+
+mod common;
+use common::tmp;
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -13,13 +16,6 @@ const CONFIG: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemo
 // idle machine (with 80000 it sometimes finished after 3 of the 4 aborts the
 // test asserts, 2 runs out of 3 in the issue-16 worktree).
 const STEPS: &str = "240000";
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-kill-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn s(p: &Path) -> String {
     p.display().to_string()

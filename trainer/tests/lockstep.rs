@@ -3,7 +3,9 @@
 //! one's bits), resume equal to the uninterrupted run, training that still
 //! moves the landings toward x_G, and its settings checked before anything
 //! runs.
-use std::path::PathBuf;
+
+mod common;
+use common::tmp;
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::Algorithm;
 use trainer::common::Shared;
@@ -23,13 +25,6 @@ fn tiny(lockstep: bool, threads: usize) -> Config {
         lockstep,
         ..Config::default()
     }
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-lockstep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// The run after `episodes` episodes, and its landings.

@@ -3,7 +3,10 @@
 //! labelled passive and constant-torque flights of the model (`glider
 //! simulate`; none of the thresholds was tuned on the sweep's cells) and on
 //! the committed policies.
-use std::path::{Path, PathBuf};
+
+mod common;
+use common::tmp;
+use std::path::Path;
 use std::process::Command;
 use trainer::sweep::pattern::{classify, Pattern};
 
@@ -155,13 +158,6 @@ fn classifier_on_constructed_flights() {
     s.tumble(20);
     assert_eq!(classify(&s.rows).pattern, Pattern::Undetermined);
     assert_eq!(classify(&[]).pattern, Pattern::Undetermined);
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-pattern-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Labelled flights of the model flown open-loop by `glider simulate`:

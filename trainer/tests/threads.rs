@@ -3,18 +3,11 @@
 //! picks its count recording it and giving the bits of a run given that
 //! count by hand; an algorithm that cannot measure refuses it.
 mod common;
-use common::glider;
-use std::path::{Path, PathBuf};
+use common::{glider, tmp};
+use std::path::Path;
 use trainer::algos::racer::{gradient_rates, Config};
 use trainer::common::run::{pick_threads, THREAD_GAIN};
 use trainer::common::Shared;
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-threads-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 const TINY: &str = "hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096\nsubsteps = 10\nvalidation_starts = 4\n";
 

@@ -5,7 +5,7 @@
 //! models drawn are a function of the seed and the episode only; bad σ
 //! refused).
 mod common;
-use common::glider;
+use common::{glider, tmp};
 use std::path::{Path, PathBuf};
 use trainer::algos::racer::{Config, Racer};
 use trainer::common::randomize::episode_factors;
@@ -13,13 +13,6 @@ use trainer::common::validation::{validation_set, DEFAULT_VALIDATION_SEED, TEST_
 use trainer::common::Algorithm;
 use trainer::common::Shared;
 use trainer::robustness::{train_starts, Condition, StartSet, Study};
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("glider-val-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn s(p: &Path) -> String {
     p.display().to_string()
