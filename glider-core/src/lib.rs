@@ -32,11 +32,13 @@
 pub mod integrator;
 pub mod model;
 mod real;
+pub mod sensors;
 pub mod task;
 
 pub use integrator::{advance, rk4_step, Interval, IntervalEnd, DEFAULT_SUBSTEPS};
 pub use model::{Closure, Param, ParamError, ParamProblem, Params, State};
 pub use real::Real;
+pub use sensors::{Measurement, SensorConfig, SensorError, Sensors};
 pub use task::lands_within;
 pub use task::{
     features, ground, height_above_ground, origin_start, training_start, wrap_angle, Episode,
