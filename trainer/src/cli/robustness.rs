@@ -7,8 +7,10 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use trainer::eval::{read_policy, Precision};
+use trainer::robustness::sensors::{Feed, SensorCondition, SensorSpec};
 use trainer::robustness::{
-    figures, paper_starts, report, run, Condition, StartSet, Study, StudyResult,
+    estimation_figures, figures, paper_starts, report, run, traces, Condition, StartSet, Study,
+    StudyResult,
 };
 
 /// Fly a policy many times from unseen starts and with the model's
@@ -57,12 +59,44 @@ pub struct RobustnessArgs {
     /// per value (σ = 0).
     #[arg(long, value_delimiter = ',')]
     pub quantize: Vec<u32>,
+    /// Fly from sensors: TOML files of sensor sets (`configs/sensors/`,
+    /// fields in docs/sensors.md), comma-separated. Each file gives two
+    /// conditions (σ = 0): the policy fed the raw readings
+    /// (`sensors=NAME/raw`) and fed the state estimator
+    /// (`sensors=NAME/ekf`); the estimation figures are written per file.
+    #[arg(long, value_delimiter = ',')]
+    pub sensors: Vec<PathBuf>,
     /// Also write each figure as PNG (same content and size, embedded font).
     #[arg(long)]
     pub png: bool,
     /// Output directory (created; must not exist or be empty).
     #[arg(long)]
     pub out: PathBuf,
+}
+
+/// The sensor conditions of `--sensors`, two per file (raw, then ekf).
+fn sensor_conditions(a: &RobustnessArgs) -> Result<Vec<Condition>> {
+    let base = Condition::model_noise(0.0);
+    let mut out = Vec::new();
+    for path in &a.sensors {
+        let spec = SensorSpec::load(path).map_err(anyhow::Error::msg)?;
+        let name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "sensors".into());
+        for feed in [Feed::Raw, Feed::Estimator] {
+            out.push(Condition {
+                name: format!("sensors={name}/{}", feed.short()),
+                sensors: Some(SensorCondition {
+                    file: path.display().to_string(),
+                    spec: spec.clone(),
+                    feed,
+                }),
+                ..base.clone()
+            });
+        }
+    }
+    Ok(out)
 }
 
 fn conditions(a: &RobustnessArgs) -> Vec<Condition> {
@@ -127,8 +161,10 @@ fn check_out(out: &Path) -> Result<()> {
 /// # Errors
 /// Bad arguments (before anything is written), an unreadable policy, I/O.
 pub fn run_cli(a: RobustnessArgs) -> Result<()> {
+    let mut all = conditions(&a);
+    all.extend(sensor_conditions(&a)?);
     let study = Study {
-        conditions: conditions(&a),
+        conditions: all,
         flights: a.flights,
         starts: starts(&a.starts)?,
         seed: a.seed,
@@ -165,6 +201,7 @@ pub fn run_cli(a: RobustnessArgs) -> Result<()> {
     let result: StudyResult = pool.install(|| run(bytes.as_bytes(), &study, &|| bar.inc(1)))?;
     let wall = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    let estimation = pool.install(|| estimation_traces(bytes.as_bytes(), &study))?;
 
     let summary = report::Summary {
         policy: a.policy.display().to_string(),
@@ -184,7 +221,7 @@ pub fn run_cli(a: RobustnessArgs) -> Result<()> {
             .map(|(i, c)| report::summarise(i, c, &result.flights))
             .collect(),
     };
-    write_all(&a.out, &study, &result, &summary, a.png)?;
+    write_all(&a.out, &study, &result, &summary, &estimation, a.png)?;
     let mut out = std::io::stdout();
     for c in &summary.conditions {
         writeln!(
@@ -207,6 +244,53 @@ pub fn run_cli(a: RobustnessArgs) -> Result<()> {
     Ok(())
 }
 
+/// Flights traced for the estimation figures of one sensor file.
+struct EstimationTraces {
+    name: String,
+    /// One flight (the ekf condition's flight 0) with each feed: (raw, ekf).
+    one_flight: [Vec<trainer::robustness::sensors::TraceRow>; 2],
+    /// The first [`ENVELOPE_FLIGHTS`] flights with each feed, on the ekf
+    /// condition's starts and noise.
+    many: [(String, Vec<Vec<trainer::robustness::sensors::TraceRow>>); 2],
+}
+
+/// Flights per feed in the error-envelope figure.
+const ENVELOPE_FLIGHTS: u64 = 200;
+
+/// Traces the flights of the estimation figures: for each sensor file
+/// (its raw and ekf conditions side by side), both feeds on the ekf
+/// condition's random streams.
+fn estimation_traces(bytes: &[u8], study: &Study) -> Result<Vec<EstimationTraces>> {
+    let mut out = Vec::new();
+    for (ci, c) in study.conditions.iter().enumerate() {
+        let Some(sc) = &c.sensors else { continue };
+        if sc.feed != Feed::Estimator || ci == 0 {
+            continue;
+        }
+        let raw = &study.conditions[ci - 1];
+        let name = c
+            .name
+            .trim_start_matches("sensors=")
+            .trim_end_matches("/ekf")
+            .to_string();
+        let n = ENVELOPE_FLIGHTS.min(study.flights);
+        let tr = |cond: &Condition| -> Result<Vec<Vec<_>>> {
+            Ok(traces(bytes, study, cond, ci, n)?
+                .into_iter()
+                .map(|(_, t)| t)
+                .collect())
+        };
+        let raw_t = tr(raw)?;
+        let ekf_t = tr(c)?;
+        out.push(EstimationTraces {
+            name,
+            one_flight: [raw_t[0].clone(), ekf_t[0].clone()],
+            many: [("raw".into(), raw_t), ("ekf".into(), ekf_t)],
+        });
+    }
+    Ok(out)
+}
+
 /// Writes every output into a temporary sibling directory, then renames it
 /// into place: a failure leaves no partial `--out`.
 fn write_all(
@@ -214,6 +298,7 @@ fn write_all(
     study: &Study,
     result: &StudyResult,
     summary: &report::Summary,
+    estimation: &[EstimationTraces],
     png: bool,
 ) -> Result<()> {
     let name = out
@@ -263,6 +348,22 @@ fn write_all(
                 &result.flights,
                 "Landings: x_T against θ_T",
             )?;
+            for e in estimation {
+                estimation_figures::one_flight(
+                    &tmp.join(format!("estimate-vs-truth-{}.{ext}", e.name)),
+                    &e.one_flight,
+                    &format!("|estimate − truth| over one flight, sensors {}", e.name),
+                )?;
+                estimation_figures::error_envelopes(
+                    &tmp.join(format!("error-envelopes-{}.{ext}", e.name)),
+                    &e.many,
+                    &format!(
+                        "|estimate − truth|, median and 95th percentile of {} flights, sensors {}",
+                        e.many.first().map_or(0, |f| f.1.len()),
+                        e.name
+                    ),
+                )?;
+            }
         }
         // An existing --out (empty, or replaced under --force) moves aside
         // first and is removed only once the new results are in place.

@@ -2,6 +2,7 @@
 //! `policy-runtime`) with the condition's disturbances between it and a
 //! body whose closure Ψ is scaled.
 
+use super::sensors::{SensorFlight, TraceRow};
 use super::{flight_rng, Condition, RobustnessError};
 use crate::eval::{EvalError, Precision};
 use glider_core::{
@@ -85,8 +86,24 @@ impl<'a> Pilot<'a> {
         path: Option<&mut Path2>,
     ) -> Result<FlightRecord, EvalError> {
         match precision {
-            Precision::F32 => self.fly_r::<f32>(cond, start, xi, rng, path),
-            Precision::F64 => self.fly_r::<f64>(cond, start, xi, rng, path),
+            Precision::F32 => self.fly_r::<f32>(cond, start, xi, rng, path, None),
+            Precision::F64 => self.fly_r::<f64>(cond, start, xi, rng, path, None),
+        }
+    }
+
+    /// [`Pilot::fly`] with every interval of a sensor condition traced.
+    pub(super) fn fly_traced(
+        &self,
+        cond: &Condition,
+        start: State<f64>,
+        xi: [f64; 6],
+        precision: Precision,
+        rng: &mut ChaCha8Rng,
+        trace: &mut Vec<TraceRow>,
+    ) -> Result<FlightRecord, EvalError> {
+        match precision {
+            Precision::F32 => self.fly_r::<f32>(cond, start, xi, rng, None, Some(trace)),
+            Precision::F64 => self.fly_r::<f64>(cond, start, xi, rng, None, Some(trace)),
         }
     }
 
@@ -99,6 +116,7 @@ impl<'a> Pilot<'a> {
         xi: [f64; 6],
         rng: &mut ChaCha8Rng,
         mut path: Option<&mut Path2>,
+        mut trace: Option<&mut Vec<TraceRow>>,
     ) -> Result<FlightRecord, EvalError> {
         let md = *self.view.metadata();
         let closure = Closure::<R>::paper().scaled(xi.map(R::from_f64));
@@ -115,6 +133,18 @@ impl<'a> Pilot<'a> {
             w: R::from_f64(start.w),
         };
         let mut ep = Episode::new(params, task, s0).map_err(EvalError::Episode)?;
+        // The filter's model is the nominal glider (it does not know ξ).
+        let mut sensors = match &cond.sensors {
+            Some(sc) => {
+                let est =
+                    Params::<f32>::new(md.beta as f32, md.rho as f32).map_err(EvalError::Param)?;
+                Some(
+                    SensorFlight::new(sc, params, est, md.dt, start, rng)
+                        .map_err(|e| EvalError::Start(format!("sensors: {e}")))?,
+                )
+            }
+            None => None,
+        };
         let arch = self.view.arch();
         let mut scratch = vec![0.0f32; arch.scratch_len()];
         let mut out = vec![0.0f32; arch.outputs()];
@@ -132,7 +162,22 @@ impl<'a> Pilot<'a> {
             // The policy file's controller (policy-runtime): the state is
             // range-checked and rounded to f32, observed, run through the
             // network, squashed by tanhf; only the disturbances sit between.
-            let s32 = ep.state().cast::<f32>();
+            let s32 = match sensors.as_mut() {
+                Some(sf) => {
+                    let (fed, sd) = sf.observe(ep.state());
+                    if let Some(t) = trace.as_deref_mut() {
+                        let f = fed.cast::<f64>();
+                        t.push(TraceRow {
+                            t: ep.time().to_f64(),
+                            truth: ep.state().cast::<f64>().to_array(),
+                            fed: f.to_array(),
+                            sd,
+                        });
+                    }
+                    fed
+                }
+                None => ep.state().cast::<f32>(),
+            };
             check_state(&s32).map_err(|why| EvalError::State {
                 t: ep.time().to_f64(),
                 why,
@@ -170,6 +215,9 @@ impl<'a> Pilot<'a> {
             let step = ep
                 .step_torque(R::from_f64(tau))
                 .map_err(EvalError::Episode)?;
+            if let Some(sf) = sensors.as_mut() {
+                sf.held(tau as f32);
+            }
             if let Some(o) = step.outcome {
                 break o;
             }

@@ -13,9 +13,11 @@
 //! start), [`run`] (all flights, in parallel), [`report`] (the summary
 //! statistics), [`figures`] (envelopes, starts, landing scatter).
 
+pub mod estimation_figures;
 pub mod figures;
 mod flight;
 pub mod report;
+pub mod sensors;
 
 use flight::Pilot;
 pub use flight::{fly_perturbed, FlightRecord, Path2};
@@ -105,6 +107,10 @@ pub struct Condition {
     /// Torque quantised to this many bits (2^b levels evenly over [−1, 1]);
     /// 0: not quantised.
     pub quantize_bits: u32,
+    /// Flying from sensors: the sensor set and what the policy is fed
+    /// (none: the policy sees the true state).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<sensors::SensorCondition>,
 }
 
 impl Condition {
@@ -116,12 +122,13 @@ impl Condition {
             obs_noise: 0.0,
             delay: 0,
             quantize_bits: 0,
+            sensors: None,
         }
     }
 
     /// Whether nothing is random in this condition.
     pub fn is_deterministic(&self) -> bool {
-        self.sigma == 0.0 && self.obs_noise == 0.0
+        self.sigma == 0.0 && self.obs_noise == 0.0 && self.sensors.is_none()
     }
 
     fn check(&self) -> Result<(), RobustnessError> {
@@ -140,6 +147,9 @@ impl Condition {
                 "delay must be at most 100 intervals, got {}",
                 self.delay
             ));
+        }
+        if let Some(s) = &self.sensors {
+            s.spec.check().map_err(RobustnessError::Invalid)?;
         }
         if self.quantize_bits == 1 || self.quantize_bits > 24 {
             return bad(format!(
@@ -345,6 +355,36 @@ fn fly_indexed(
     rec.condition = ci;
     rec.flight = i;
     Ok((rec, p))
+}
+
+/// Flights `0..n` of the sensor condition `cond`, each traced interval by
+/// interval, drawn from the random streams of condition `stream` (so two
+/// feeds of one sensor set can be traced on the same starts and the same
+/// sensor noise): the flight `i` of condition `stream` in `flights.csv` when
+/// `cond` is that condition.
+///
+/// # Errors
+/// A policy that cannot be flown.
+pub fn traces(
+    bytes: &[u8],
+    study: &Study,
+    cond: &Condition,
+    stream: usize,
+    n: u64,
+) -> Result<Vec<(FlightRecord, Vec<sensors::TraceRow>)>, RobustnessError> {
+    let pilot = Pilot::new(bytes)?;
+    let out = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = flight_rng(study.seed, stream as u64, i);
+            let xi: [f64; 6] = std::array::from_fn(|_| lognormal_factor(&mut rng, cond.sigma));
+            let start = study.starts.start_for(i, &mut rng);
+            let mut t = Vec::new();
+            let rec = pilot.fly_traced(cond, start, xi, study.precision, &mut rng, &mut t)?;
+            Ok((rec, t))
+        })
+        .collect::<Result<Vec<_>, EvalError>>()?;
+    Ok(out)
 }
 
 /// The result of a study.
