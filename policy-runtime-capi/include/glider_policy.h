@@ -44,6 +44,16 @@
 #define GLIDER_POLICY_STORAGE_WORDS 48
 
 /**
+ * 64-bit words of [`GliderEstimator`]'s storage.
+ */
+#define GLIDER_ESTIMATOR_STORAGE_WORDS 80
+
+/**
+ * Number of estimated states: x, y, θ, u, v, w and the gyro bias.
+ */
+#define GLIDER_ESTIMATOR_STATES 7
+
+/**
  * 64-bit words of [`GliderSim`]'s storage.
  */
 #define GLIDER_SIM_STORAGE_WORDS 32
@@ -75,8 +85,9 @@
 
 /**
  * What a C ABI call did. `GLIDER_STATUS_OK` (0) is success; 1–31 are the
- * policy file's defects (one per `policy_runtime::DecodeError`), 32–63 a
- * state the controller refuses, 64 and up misuse of the API.
+ * policy file's defects (one per `policy_runtime::DecodeError`), 32–63 an
+ * input refused (a state the controller refuses, a measurement or torque
+ * the estimator refuses), 64 and up misuse of the API.
  */
 enum GliderStatus
 #ifdef __cplusplus
@@ -192,6 +203,21 @@ enum GliderStatus
    */
   GLIDER_STATUS_NON_FINITE_ACTION = 34,
   /**
+   * A measurement component the estimator would use is NaN or infinite;
+   * the estimate is kept.
+   */
+  GLIDER_STATUS_NON_FINITE_MEASUREMENT = 35,
+  /**
+   * The torque given to the estimator's prediction is NaN or infinite;
+   * the estimate is kept.
+   */
+  GLIDER_STATUS_NON_FINITE_TORQUE = 36,
+  /**
+   * The estimator's step would leave its state non-finite or its
+   * covariance not positive; the estimate is kept.
+   */
+  GLIDER_STATUS_ESTIMATOR_DIVERGED = 37,
+  /**
    * A refused state this version of the C ABI has no own code for.
    */
   GLIDER_STATUS_OTHER_STATE_ERROR = 63,
@@ -224,6 +250,11 @@ enum GliderStatus
    * A length does not fit in the address space.
    */
   GLIDER_STATUS_TOO_LONG = 70,
+  /**
+   * The estimator refuses its noise, its initial estimate or the
+   * policy's body (ρ* ≤ 1).
+   */
+  GLIDER_STATUS_ESTIMATOR_REJECTED = 71,
 };
 #ifndef __cplusplus
 typedef uint32_t GliderStatus;
@@ -401,6 +432,82 @@ typedef struct GliderStateF64 {
 } GliderStateF64;
 
 /**
+ * Caller-owned storage of one estimator (640 bytes). Filled by
+ * `glider_estimator_init`; opaque.
+ */
+typedef struct GliderEstimator {
+  /**
+   * Opaque.
+   */
+  uint64_t storage[GLIDER_ESTIMATOR_STORAGE_WORDS];
+} GliderEstimator;
+
+/**
+ * The noise the filter assumes, in the model's units (`docs/sensors.md`).
+ */
+typedef struct GliderSensorNoise {
+  /**
+   * σ of the gyro's white noise per sample (> 0).
+   */
+  float gyro;
+  /**
+   * σ of the gyro bias' random-walk step per control interval (≥ 0).
+   */
+  float gyro_bias_walk;
+  /**
+   * σ of the accelerometer's noise on each axis (> 0).
+   */
+  float accel;
+  /**
+   * σ of the position fix on each axis (> 0).
+   */
+  float fix;
+} GliderSensorNoise;
+
+/**
+ * An estimate: the state, the gyro bias, and the standard deviation of
+ * each of the seven (x, y, θ, u, v, w, bias). As the input of
+ * `glider_estimator_init` the `sigma` are the initial spreads.
+ */
+typedef struct GliderEstimate {
+  /**
+   * The body state.
+   */
+  struct GliderState state;
+  /**
+   * The gyro bias.
+   */
+  float bias;
+  /**
+   * Standard deviations of x, y, θ, u, v, w and the bias.
+   */
+  float sigma[GLIDER_ESTIMATOR_STATES];
+} GliderEstimate;
+
+/**
+ * One control interval's sensor readings.
+ */
+typedef struct GliderMeasurement {
+  /**
+   * Gyro: body rate plus bias and noise.
+   */
+  float gyro;
+  /**
+   * Accelerometer: body-frame specific force along the major, then the
+   * minor axis.
+   */
+  float accel[2];
+  /**
+   * Nonzero when `fix` holds a position fix this interval.
+   */
+  uint32_t has_fix;
+  /**
+   * Position fix (x, y); ignored when `has_fix` is 0.
+   */
+  float fix[2];
+} GliderMeasurement;
+
+/**
  * Caller-owned storage of one simulated flight (256 bytes). Filled by
  * `glider_sim_init`; opaque.
  */
@@ -546,6 +653,57 @@ GliderStatus glider_controller_torque_from_observation(const struct GliderPolicy
  * `state` is NULL or readable; `obs` is NULL or points to 7 writable f32.
  */
 GliderStatus glider_observation(const struct GliderState *state, float *obs);
+
+/**
+ * Starts an estimator for the body in the policy's metadata (β, ρ*, Δt,
+ * converted to f32; the filter's own 10 RK4 substeps per interval) with
+ * the assumed `noise` and the initial estimate `initial` (its `sigma` the
+ * initial standard deviations, each finite and > 0).
+ *
+ * `GLIDER_STATUS_ESTIMATOR_REJECTED` for a noise or initial estimate the
+ * filter refuses, or a body with ρ* ≤ 1.
+ *
+ * # Safety
+ * `est` is NULL or writable storage; `policy` is NULL or points to a
+ * `GliderPolicy`; `noise` and `initial` are NULL or readable.
+ */
+GliderStatus glider_estimator_init(struct GliderEstimator *est,
+                                   const struct GliderPolicy *policy,
+                                   const struct GliderSensorNoise *noise,
+                                   const struct GliderEstimate *initial);
+
+/**
+ * Advances the estimate by one control interval under the torque that
+ * was held over it. `GLIDER_STATUS_NON_FINITE_TORQUE` or
+ * `GLIDER_STATUS_ESTIMATOR_DIVERGED` leave the estimate as it was.
+ *
+ * # Safety
+ * `est` is NULL or points to a `GliderEstimator`.
+ */
+GliderStatus glider_estimator_predict(struct GliderEstimator *est, float torque);
+
+/**
+ * Corrects the estimate with one interval's readings (without a fix when
+ * `has_fix` is 0: a dropped fix is an update by the inertial sensors
+ * only). `GLIDER_STATUS_NON_FINITE_MEASUREMENT` (any NaN or infinite
+ * number that would be used) or `GLIDER_STATUS_ESTIMATOR_DIVERGED` leave
+ * the estimate as it was.
+ *
+ * # Safety
+ * `est` is NULL or points to a `GliderEstimator`; `z` is NULL or readable.
+ */
+GliderStatus glider_estimator_update(struct GliderEstimator *est,
+                                     const struct GliderMeasurement *z);
+
+/**
+ * The current estimate: state, bias, standard deviations. It only reads
+ * the estimator (`const GliderEstimator *`).
+ *
+ * # Safety
+ * `est` is NULL or points to a `GliderEstimator`; `out` is NULL or
+ * writable.
+ */
+GliderStatus glider_estimator_state(const struct GliderEstimator *est, struct GliderEstimate *out);
 
 /**
  * Starts a flight of the body and task in the policy's metadata (β, ρ*,

@@ -5,7 +5,9 @@
 //! metadata, and run its controller (state in, torque out; or raw
 //! observation in, torque out). Plus a small software-in-the-loop plant
 //! (`glider_sim_*`: `glider-core`'s f32 body and task) so that a C program
-//! can fly the closed loop exactly as the Rust firmware does.
+//! can fly the closed loop exactly as the Rust firmware does, and the state
+//! estimator (`glider_estimator_*`: `glider-estimator`'s extended Kalman
+//! filter, fed the sensor readings, handing the controller its state).
 //!
 //! * No allocation: every object lives in storage the caller owns
 //!   ([`GliderPolicy`], [`GliderSim`], the `scratch` floats).
@@ -24,10 +26,12 @@
 #![deny(unsafe_op_in_unsafe_fn)]
 
 mod controller;
+mod estimator;
 mod sim;
 mod status;
 
 pub use controller::*;
+pub use estimator::*;
 pub use sim::*;
 pub use status::*;
 

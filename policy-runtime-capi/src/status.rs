@@ -5,8 +5,9 @@ use core::ffi::c_char;
 use policy_runtime::{DecodeError, StateError};
 
 /// What a C ABI call did. `GLIDER_STATUS_OK` (0) is success; 1–31 are the
-/// policy file's defects (one per `policy_runtime::DecodeError`), 32–63 a
-/// state the controller refuses, 64 and up misuse of the API.
+/// policy file's defects (one per `policy_runtime::DecodeError`), 32–63 an
+/// input refused (a state the controller refuses, a measurement or torque
+/// the estimator refuses), 64 and up misuse of the API.
 #[repr(u32)]
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum GliderStatus {
@@ -66,6 +67,15 @@ pub enum GliderStatus {
     /// The policy's action came out non-finite (unreachable for a validated
     /// policy and an accepted state); no torque is written.
     NonFiniteAction = 34,
+    /// A measurement component the estimator would use is NaN or infinite;
+    /// the estimate is kept.
+    NonFiniteMeasurement = 35,
+    /// The torque given to the estimator's prediction is NaN or infinite;
+    /// the estimate is kept.
+    NonFiniteTorque = 36,
+    /// The estimator's step would leave its state non-finite or its
+    /// covariance not positive; the estimate is kept.
+    EstimatorDiverged = 37,
     /// A refused state this version of the C ABI has no own code for.
     OtherStateError = 63,
     /// A required pointer is NULL.
@@ -83,6 +93,9 @@ pub enum GliderStatus {
     SimFinished = 69,
     /// A length does not fit in the address space.
     TooLong = 70,
+    /// The estimator refuses its noise, its initial estimate or the
+    /// policy's body (ρ* ≤ 1).
+    EstimatorRejected = 71,
 }
 
 /// The status for a policy-file defect: the one mapping from
@@ -127,7 +140,7 @@ pub fn state_status(e: &StateError) -> GliderStatus {
 
 impl GliderStatus {
     /// Every status, in code order (for tests and tables).
-    pub const ALL: [GliderStatus; 34] = [
+    pub const ALL: [GliderStatus; 38] = [
         GliderStatus::Ok,
         GliderStatus::Truncated,
         GliderStatus::BadMagic,
@@ -154,6 +167,9 @@ impl GliderStatus {
         GliderStatus::NonFiniteState,
         GliderStatus::StateOutOfRange,
         GliderStatus::NonFiniteAction,
+        GliderStatus::NonFiniteMeasurement,
+        GliderStatus::NonFiniteTorque,
+        GliderStatus::EstimatorDiverged,
         GliderStatus::OtherStateError,
         GliderStatus::NullPointer,
         GliderStatus::ScratchTooSmall,
@@ -162,6 +178,7 @@ impl GliderStatus {
         GliderStatus::SimRejected,
         GliderStatus::SimFinished,
         GliderStatus::TooLong,
+        GliderStatus::EstimatorRejected,
     ];
 
     /// A one-line English description, NUL-terminated.
@@ -198,6 +215,13 @@ impl GliderStatus {
             GliderStatus::NonFiniteState => "a state component is not finite; no torque\0",
             GliderStatus::StateOutOfRange => "a state component is beyond 1e6; no torque\0",
             GliderStatus::NonFiniteAction => "the policy's action is not finite; no torque\0",
+            GliderStatus::NonFiniteMeasurement => {
+                "a measurement component is not finite; estimate kept\0"
+            }
+            GliderStatus::NonFiniteTorque => "the torque is not finite; estimate kept\0",
+            GliderStatus::EstimatorDiverged => {
+                "the estimator's step would not stay finite and positive; estimate kept\0"
+            }
             GliderStatus::OtherStateError => "state refused (reason without its own code)\0",
             GliderStatus::OtherDecodeError => {
                 "policy file rejected (defect without its own code)\0"
@@ -211,6 +235,9 @@ impl GliderStatus {
             GliderStatus::SimRejected => "plant refuses the policy's body or task\0",
             GliderStatus::SimFinished => "the simulated flight has already ended\0",
             GliderStatus::TooLong => "length does not fit in the address space\0",
+            GliderStatus::EstimatorRejected => {
+                "estimator refuses its noise, initial estimate or the policy's body\0"
+            }
         }
     }
 }
