@@ -232,3 +232,106 @@ fn hardfault_exits_non_zero() {
         expect_failure("selftest-hardfault", 102, "HARDFAULT");
     }
 }
+
+/// The sensors' seed of the firmware's `sensors` feature.
+const SENSOR_SEED: u64 = 46;
+
+/// The firmware's `sensors` flight on the host: the plant measured by the
+/// nominal sensor set, the controller handed the estimator's state; the
+/// torque bits, the landing and every estimate's bits (x, y, θ, u, v, w, b).
+fn host_sensor_flight(bytes: &[u8]) -> (host_tests::Flight, Vec<[u32; 7]>) {
+    use glider_core::sensors::{SensorConfig, Sensors};
+    use glider_core::{origin_start, Params};
+    use glider_estimator::{initial_sigma, Ekf, EstimatorConfig, NoiseModel, DEFAULT_SUBSTEPS};
+    use policy_runtime::{AlignedBytes, DynController, PolicyView};
+    let file = AlignedBytes::new(bytes);
+    let view = PolicyView::from_bytes(file.as_bytes()).unwrap();
+    let setup = host_tests::FlightSetup::from_metadata(view.metadata());
+    let mut ctl = DynController::new(view).unwrap();
+    let params = Params::<f32>::new(setup.beta, setup.rho).unwrap();
+    let cfg = SensorConfig::<f32>::nominal(SENSOR_SEED);
+    let mut sensors = Sensors::new(cfg, params).unwrap();
+    let config = EstimatorConfig {
+        params,
+        dt: setup.dt,
+        substeps: DEFAULT_SUBSTEPS,
+        noise: NoiseModel::from_sensors(&cfg),
+    };
+    let mut ekf = Ekf::new(
+        config,
+        origin_start(),
+        0.0,
+        initial_sigma(&cfg, 0.05, 0.01, 0.01),
+    )
+    .unwrap();
+    let mut ests = Vec::new();
+    let mut last = 0.0;
+    let mut pending: Option<f32> = None;
+    let flight = host_tests::host_flight(setup, |_, s| {
+        // The prediction of the interval just flown, then this one's update.
+        if let Some(tau) = pending {
+            let _ = ekf.predict(tau);
+        }
+        let _ = ekf.update(&sensors.measure(s));
+        let e = ekf.state();
+        ests.push([
+            e.x.to_bits(),
+            e.y.to_bits(),
+            e.theta.to_bits(),
+            e.u.to_bits(),
+            e.v.to_bits(),
+            e.w.to_bits(),
+            ekf.bias().to_bits(),
+        ]);
+        if let Ok(tau) = ctl.torque(&e) {
+            last = tau;
+        }
+        pending = Some(last);
+        last
+    });
+    (flight, ests)
+}
+
+fn parse_estimates(stdout: &str) -> Vec<[u32; 7]> {
+    stdout
+        .lines()
+        .filter(|l| l.starts_with("EST "))
+        .map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            assert_eq!(f.len(), 9, "malformed `{l}`");
+            std::array::from_fn(|i| u32::from_str_radix(f[2 + i], 16).expect("hex"))
+        })
+        .collect()
+}
+
+/// Estimator and controller on the chip, from simulated sensor readings:
+/// every estimate, every torque and the landing are the host's bits, for
+/// both committed policies.
+#[test]
+fn cortex_m4_flies_from_sensors_through_the_estimator_bit_for_bit() {
+    if !qemu_required("cortex_m4_flies_from_sensors_through_the_estimator_bit_for_bit") {
+        return;
+    }
+    let root = host_tests::workspace_root();
+    for name in ["time-b0.1-r200", "energy-b0.1-r200"] {
+        let policy = root.join(format!("policies/{name}.policy"));
+        let elf = build_firmware(&format!("sensors-{name}"), Some(&policy), &["sensors"])
+            .unwrap_or_else(|e| panic!("{e}"));
+        let run = run(&elf, CORTEX_M4);
+        assert_eq!(run.code, Some(0), "{name}: {}\n{}", run.stdout, run.stderr);
+        assert!(!run.stdout.contains("REFUSED"), "{name}: {}", run.stdout);
+        let device = parse_flight(&run.stdout).unwrap_or_else(|e| panic!("{e}"));
+        let ests = parse_estimates(&run.stdout);
+        let (host, host_ests) = host_sensor_flight(&std::fs::read(&policy).unwrap());
+        let diff = flight_differences(&device, &host);
+        assert!(diff.is_empty(), "{name}: {}", diff.join("\n"));
+        assert_eq!(ests.len(), device.taus.len(), "{name}");
+        assert_eq!(ests, host_ests, "{name}: estimates differ");
+        let x_t = f32::from_bits(device.landing.bits[0]);
+        assert!((x_t - 100.0).abs() < 1.0, "{name}: x_T = {x_t}");
+        eprintln!(
+            "{name}: {} estimates and torques from sensors equal the host's bit for bit (x_T = {x_t})",
+            ests.len()
+        );
+    }
+}

@@ -78,12 +78,117 @@ fn main() -> ! {
     ));
     #[cfg(feature = "measure")]
     measure::run(&ctl);
-    #[cfg(not(feature = "measure"))]
+    #[cfg(all(not(feature = "measure"), feature = "sensors"))]
+    sensors::fly(&ctl);
+    #[cfg(all(not(feature = "measure"), not(feature = "sensors")))]
     fly(&ctl)
 }
 
+#[cfg(all(feature = "sensors", not(feature = "measure")))]
+mod sensors {
+    //! Flying from sensors: the plant is measured by glider-core's sensor
+    //! model (the nominal set, seed [`SENSOR_SEED`]) and the controller is
+    //! handed the state estimator's state. Extra records:
+    //!
+    //! ```text
+    //! EST <k> <x> <y> <theta> <u> <v> <w> <bias>   (after the update of interval k)
+    //! REFUSED <k> <why>                            (an update or prediction the filter refused)
+    //! ```
+    use super::{out, FlightController, EXIT_EPISODE, EXIT_STATE, MAX_HELD};
+    use glider_core::sensors::{SensorConfig, Sensors};
+    use glider_core::{origin_start, Episode, Params, TaskConfig};
+    use glider_estimator::{initial_sigma, Ekf, EstimatorConfig, NoiseModel, DEFAULT_SUBSTEPS};
+
+    /// The sensors' seed (host-tests flies the same).
+    pub const SENSOR_SEED: u64 = 46;
+
+    /// The estimator of a flight of `params` from the origin, nominal noise.
+    pub fn filter(params: Params<f32>, dt: f32) -> (Sensors<f32>, Ekf) {
+        let cfg = SensorConfig::<f32>::nominal(SENSOR_SEED);
+        let sensors = match Sensors::new(cfg, params) {
+            Ok(s) => s,
+            Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR sensors: {e}")),
+        };
+        let config = EstimatorConfig {
+            params,
+            dt,
+            substeps: DEFAULT_SUBSTEPS,
+            noise: NoiseModel::from_sensors(&cfg),
+        };
+        let sigma = initial_sigma(&cfg, 0.05, 0.01, 0.01);
+        match Ekf::new(config, origin_start(), 0.0, sigma) {
+            Ok(f) => (sensors, f),
+            Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR estimator: {e}")),
+        }
+    }
+
+    pub fn fly(ctl: &FlightController<'_>) -> ! {
+        let m = *ctl.policy().metadata();
+        let params = match Params::<f32>::new(m.beta as f32, m.rho as f32) {
+            Ok(p) => p,
+            Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy body: {e}")),
+        };
+        let mut task = TaskConfig::<f32>::new(m.objective).with_substeps(m.substeps);
+        task.dt = m.dt as f32;
+        let mut ep = match Episode::new(params, task, origin_start()) {
+            Ok(ep) => ep,
+            Err(e) => out::fail(EXIT_EPISODE, format_args!("ERROR policy task: {e}")),
+        };
+        let (mut sensors, mut ekf) = filter(params, task.dt);
+        let mut k = 0u32;
+        let mut last = 0.0f32;
+        let mut held = 0u32;
+        while ep.outcome().is_none() {
+            let z = sensors.measure(ep.state());
+            if let Err(e) = ekf.update(&z) {
+                out::line(format_args!("REFUSED {k} {e}"));
+            }
+            let s = ekf.state();
+            out::line(format_args!(
+                "EST {k} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x} {:08x}",
+                s.x.to_bits(),
+                s.y.to_bits(),
+                s.theta.to_bits(),
+                s.u.to_bits(),
+                s.v.to_bits(),
+                s.w.to_bits(),
+                ekf.bias().to_bits()
+            ));
+            let tau = match ctl.torque(&s) {
+                Ok(tau) => {
+                    held = 0;
+                    last = tau;
+                    out::line(format_args!("TAU {k} {:08x}", tau.to_bits()));
+                    tau
+                }
+                Err(e) => {
+                    held += 1;
+                    if held >= MAX_HELD {
+                        out::fail(
+                            EXIT_STATE,
+                            format_args!(
+                                "ERROR step {k}: {held} states refused in a row ({e}); torque 0"
+                            ),
+                        );
+                    }
+                    out::line(format_args!("HOLD {k} {:08x} {e}", last.to_bits()));
+                    last
+                }
+            };
+            if let Err(e) = ep.step_torque(tau) {
+                out::fail(EXIT_EPISODE, format_args!("ERROR step {k}: {e}"));
+            }
+            if let Err(e) = ekf.predict(tau) {
+                out::line(format_args!("REFUSED {k} {e}"));
+            }
+            k += 1;
+        }
+        super::land(&ep)
+    }
+}
+
 /// Flies the episode from rest at the origin and prints the records.
-#[cfg(not(feature = "measure"))]
+#[cfg(all(not(feature = "measure"), not(feature = "sensors")))]
 fn fly(ctl: &FlightController<'_>) -> ! {
     use glider_core::{origin_start, Episode, Params, TaskConfig};
     let m = *ctl.policy().metadata();
@@ -129,6 +234,12 @@ fn fly(ctl: &FlightController<'_>) -> ! {
         }
         k += 1;
     }
+    land(&ep)
+}
+
+/// Prints the LAND, STACK and DONE records and exits 0.
+#[cfg(not(feature = "measure"))]
+fn land(ep: &glider_core::Episode<f32>) -> ! {
     let s = *ep.state();
     let outcome = ep.outcome().map_or("none", |o| o.name());
     out::line(format_args!(
@@ -151,7 +262,7 @@ fn fly(ctl: &FlightController<'_>) -> ! {
 /// The state handed to the controller at interval `k`: the plant's, or
 /// with the feature `selftest-bad-state` a NaN one at intervals 10, 11 and
 /// 20–23 (a test of the hold and fail-safe rule).
-#[cfg(not(feature = "measure"))]
+#[cfg(all(not(feature = "measure"), not(feature = "sensors")))]
 fn selftest_state(k: u32, s: glider_core::State<f32>) -> glider_core::State<f32> {
     #[cfg(feature = "selftest-bad-state")]
     if k == 10 || k == 11 || (20..24).contains(&k) {
@@ -203,6 +314,46 @@ mod measure {
         }
     }
 
+    /// Regions 2 and 3: one estimator prediction (the held torque over one
+    /// Δt) and one update with a gyro, accelerometer and position reading,
+    /// from the mid-flight state.
+    #[cfg(feature = "sensors")]
+    fn estimator(ctl: &FlightController<'_>, s: State<f32>) {
+        use glider_core::sensors::{SensorConfig, Sensors};
+        use glider_core::Params;
+        use glider_estimator::{initial_sigma, Ekf, EstimatorConfig, NoiseModel, DEFAULT_SUBSTEPS};
+        let m = *ctl.policy().metadata();
+        let Ok(params) = Params::<f32>::new(m.beta as f32, m.rho as f32) else {
+            return;
+        };
+        let cfg = SensorConfig::<f32>::nominal(46);
+        let Ok(mut sensors) = Sensors::new(cfg, params) else {
+            return;
+        };
+        let config = EstimatorConfig {
+            params,
+            dt: m.dt as f32,
+            substeps: DEFAULT_SUBSTEPS,
+            noise: NoiseModel::from_sensors(&cfg),
+        };
+        let Ok(mut ekf) = Ekf::new(config, s, 0.0, initial_sigma(&cfg, 0.05, 0.01, 0.01)) else {
+            return;
+        };
+        let z = black_box(sensors.measure(&s));
+        marker_start();
+        let r1 = black_box(ekf.predict(black_box(0.3)));
+        marker_end();
+        marker_start();
+        let r2 = black_box(ekf.update(&z));
+        marker_end();
+        out::line(format_args!(
+            "MEASURE-EST regions predict,update ok {} {} x {:08x}",
+            r1.is_ok(),
+            r2.is_ok(),
+            ekf.state().x.to_bits()
+        ));
+    }
+
     pub fn run(ctl: &FlightController<'_>) -> ! {
         let s = black_box(state());
         let obs = black_box(features(&s));
@@ -222,6 +373,8 @@ mod measure {
         // A refused state would be held; the measured one is in range.
         let tau = black_box(ctl.torque(&st).unwrap_or(0.0));
         marker_end();
+        #[cfg(feature = "sensors")]
+        estimator(ctl, st);
         out::line(format_args!(
             "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",
             y[0].to_bits(),
