@@ -53,15 +53,13 @@ fn tick(v: &f64) -> String {
     s.to_string()
 }
 
-/// A log axis's tick label only at 1, 2 and 5 times a power of ten (the
-/// others crowd together at the top of a decade).
-fn tick125(v: &f64) -> String {
-    let m = *v / 10f64.powf(v.log10().floor());
-    if [1.0, 2.0, 5.0].iter().any(|k| (m - k).abs() < 1e-6) {
-        tick(v)
-    } else {
-        String::new()
-    }
+/// The distinct values of `f` over `cells`, ascending: the sweep's grid on
+/// one axis, where the figure puts its grid lines and labels.
+fn grid(cells: &[&CellSummary], f: impl Fn(&CellSummary) -> f64) -> Vec<f64> {
+    let mut v: Vec<f64> = cells.iter().map(|c| f(c)).filter(|x| *x > 0.0).collect();
+    v.sort_by(f64::total_cmp);
+    v.dedup();
+    v
 }
 
 /// A log range around the positive values of `v`.
@@ -118,16 +116,21 @@ impl PhaseFigure<'_> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(55)
-            .build_cartesian_2d(rr.clone().log_scale(), br.clone().log_scale())
+            .build_cartesian_2d(
+                rr.clone()
+                    .log_scale()
+                    .with_key_points(grid(&cells, |c| c.rho)),
+                br.clone()
+                    .log_scale()
+                    .with_key_points(grid(&cells, |c| c.beta)),
+            )
             .map_err(msg)?;
+        // A grid line and a label at every value of the sweep, no others.
         ch.configure_mesh()
             .x_desc("rho*")
             .y_desc("beta")
-            .x_labels(30)
-            .y_labels(30)
-            .max_light_lines(0)
-            .x_label_formatter(&tick125)
-            .y_label_formatter(&tick125)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .draw()
             .map_err(msg)?;
         // Legend entries of the symbols (black; the colours are rho*).
@@ -224,12 +227,14 @@ impl PhaseFigure<'_> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(55)
-            .build_cartesian_2d(br.log_scale(), yr)
+            .build_cartesian_2d(br.log_scale().with_key_points(grid(&cells, |c| c.beta)), yr)
             .map_err(msg)?;
         ch.configure_mesh()
             .x_desc("beta")
             .y_desc(label)
             .x_label_formatter(&tick)
+            .y_labels(8)
+            .max_light_lines(0)
             .draw()
             .map_err(msg)?;
         let series = rhos(&cells);
