@@ -354,6 +354,61 @@ mod measure {
         ));
     }
 
+    /// Regions after the controller's (after the estimator's with
+    /// `sensors`): 64 calls of libm's `sincosf`, of micromath's `sin` and
+    /// `cos`, of libm's `sqrtf` and of micromath's `sqrt`, on the angles and
+    /// speeds a flight meets; then micromath's largest absolute error
+    /// against libm over 4096 angles in [0, 100) and speeds in (0, 4].
+    #[cfg(feature = "elementary")]
+    fn elementary() {
+        const N: usize = 64;
+        let angle = |k: usize| 0.37 * k as f32;
+        let speed = |k: usize| 0.05 + 0.03 * k as f32;
+        let mut acc = 0.0f32;
+        marker_start();
+        for k in 0..N {
+            let (s, c) = libm::sincosf(black_box(angle(k)));
+            acc += s + c;
+        }
+        marker_end();
+        let a0 = black_box(acc);
+        acc = 0.0;
+        marker_start();
+        for k in 0..N {
+            let x = black_box(angle(k));
+            acc += micromath::F32Ext::sin(x) + micromath::F32Ext::cos(x);
+        }
+        marker_end();
+        let a1 = black_box(acc);
+        acc = 0.0;
+        marker_start();
+        for k in 0..N {
+            acc += libm::sqrtf(black_box(speed(k)));
+        }
+        marker_end();
+        let a2 = black_box(acc);
+        acc = 0.0;
+        marker_start();
+        for k in 0..N {
+            acc += micromath::F32Ext::sqrt(black_box(speed(k)));
+        }
+        marker_end();
+        let a3 = black_box(acc);
+        let (mut es, mut ec, mut eq) = (0.0f32, 0.0f32, 0.0f32);
+        for k in 0..4096 {
+            let x = 100.0 * k as f32 / 4096.0;
+            let (s, c) = libm::sincosf(x);
+            es = es.max(libm::fabsf(micromath::F32Ext::sin(x) - s));
+            ec = ec.max(libm::fabsf(micromath::F32Ext::cos(x) - c));
+            let v = 4.0 * (k + 1) as f32 / 4096.0;
+            eq = eq.max(libm::fabsf(micromath::F32Ext::sqrt(v) - libm::sqrtf(v)) / libm::sqrtf(v));
+        }
+        out::line(format_args!(
+            "MEASURE-ELEM regions libm-sincos,micromath-sincos,libm-sqrt,micromath-sqrt calls {N} \
+             sums {a0:e} {a1:e} {a2:e} {a3:e} maxerr sin {es:e} cos {ec:e} sqrt-rel {eq:e}"
+        ));
+    }
+
     pub fn run(ctl: &FlightController<'_>) -> ! {
         let s = black_box(state());
         let obs = black_box(features(&s));
@@ -375,6 +430,8 @@ mod measure {
         marker_end();
         #[cfg(feature = "sensors")]
         estimator(ctl, st);
+        #[cfg(feature = "elementary")]
+        elementary();
         out::line(format_args!(
             "MEASURE macs {MACS} regions forward,controller a {:08x} tau {:08x}",
             y[0].to_bits(),
