@@ -19,28 +19,14 @@ mkdir -p "$WORK"
 unset RUSTFLAGS CARGO_ENCODED_RUSTFLAGS CARGO_BUILD_TARGET CARGO_TARGET_DIR
 (cd "$FW" && GLIDER_POLICY=$POLICY cargo build --release --quiet --target-dir "$WORK/target" --features elementary)
 cp "$WORK/target/thumbv7em-none-eabihf/release/glider-firmware-qemu-m4" "$WORK/elementary.elf"
-read -r QMAJ QMIN < <(qemu-system-arm --version | awk 'NR==1 { split($4, v, "."); print v[1], v[2] }')
-if [ "$QMAJ" -gt 8 ] || { [ "$QMAJ" -eq 8 ] && [ "$QMIN" -ge 1 ]; }; then
-  ONE_INSN=(-accel tcg,one-insn-per-tb=on)
-else
-  ONE_INSN=(-singlestep)
-fi
+source scripts/qemu-measure-lib.sh
 timeout 600 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic -monitor none \
   -serial none -semihosting-config enable=on,target=native "${ONE_INSN[@]}" \
   -d exec,nochain -D "$WORK/exec.log" -kernel "$WORK/elementary.elf" >"$WORK/measure.out"
 grep -q '^MEASURE-ELEM ' "$WORK/measure.out" || { cat "$WORK/measure.out" >&2; exit 1; }
 # Regions: forward, controller, then the four of `elementary`.
-awk '
-  BEGIN { r = 0; inr = 0 }
-  /^Trace/ {
-    sym = $NF
-    if (sym == "marker_start") { inr = 1; next }
-    if (sym == "marker_end") { if (inr) { inr = 0; r++ } ; next }
-    if (inr) n[r]++
-  }
-  END { printf "%d %d %d %d\n", n[2], n[3], n[4], n[5] }
-' "$WORK/exec.log" >"$WORK/regions.txt"
-read -r LSC MSC LSQ MSQ <"$WORK/regions.txt"
+count_regions "$WORK/exec.log" >"$WORK/regions.txt"
+read -r _ _ LSC MSC LSQ MSQ <"$WORK/regions.txt"
 ERR=$(sed -n 's/.*maxerr \(.*\)$/\1/p' "$WORK/measure.out")
 echo "| Cortex-M4F, instructions per call (64 calls) | libm | micromath |"
 echo "|---|---|---|"

@@ -28,12 +28,7 @@ qemu() { # $1 = elf, rest = extra qemu args
   timeout 600 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -nographic \
     -monitor none -serial none -semihosting-config enable=on,target=native "$@" -kernel "$elf"
 }
-read -r QMAJ QMIN < <(qemu-system-arm --version | awk 'NR==1 { split($4, v, "."); print v[1], v[2] }')
-if [ "$QMAJ" -gt 8 ] || { [ "$QMAJ" -eq 8 ] && [ "$QMIN" -ge 1 ]; }; then
-  ONE_INSN=(-accel tcg,one-insn-per-tb=on)
-else
-  ONE_INSN=(-singlestep)
-fi
+source scripts/qemu-measure-lib.sh
 build flight
 build flight-sensors --features sensors
 build measure-sensors --features measure,sensors
@@ -42,16 +37,7 @@ qemu "$WORK/flight-sensors.elf" >"$WORK/flight-sensors.out"
 qemu "$WORK/measure-sensors.elf" "${ONE_INSN[@]}" -d exec,nochain -D "$WORK/exec.log" >"$WORK/measure.out"
 grep -q '^MEASURE-EST .* ok true true' "$WORK/measure.out" || { cat "$WORK/measure.out" >&2; exit 1; }
 # Region order in the measure image: forward, controller, predict, update.
-awk '
-  BEGIN { r = 0; inr = 0 }
-  /^Trace/ {
-    sym = $NF
-    if (sym == "marker_start") { inr = 1; next }
-    if (sym == "marker_end") { if (inr) { inr = 0; r++ } ; next }
-    if (inr) n[r]++
-  }
-  END { printf "%d %d %d %d\n", n[0], n[1], n[2], n[3] }
-' "$WORK/exec.log" >"$WORK/regions.txt"
+count_regions "$WORK/exec.log" >"$WORK/regions.txt"
 read -r FORWARD CONTROLLER PREDICT UPDATE <"$WORK/regions.txt"
 size() { arm-none-eabi-size -A "$1" | awk '$1==".text"||$1==".rodata"||$1==".vector_table"{f+=$2} $1==".data"{f+=$2; r+=$2} $1==".bss"{r+=$2} END{printf "%d %d\n", f, r}'; }
 read -r FLASH0 RAM0 < <(size "$WORK/flight.elf")

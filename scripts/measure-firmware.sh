@@ -92,14 +92,8 @@ POLICY_LINE=$(awk '$1=="POLICY"{$1=""; print substr($0,2)}' "$WORK/flight.out")
 
 echo "== one forward pass, single-stepped (QEMU -singlestep -d exec,nochain)"
 LOG=$WORK/exec.log
-# One instruction per translation block: QEMU 7.2 spells it `-singlestep`,
-# 8.1 and later `-accel tcg,one-insn-per-tb=on`.
-read -r QMAJ QMIN < <(qemu-system-arm --version | awk 'NR==1 { split($4, v, "."); print v[1], v[2] }')
-if [ "$QMAJ" -gt 8 ] || { [ "$QMAJ" -eq 8 ] && [ "$QMIN" -ge 1 ]; }; then
-  ONE_INSN=(-accel tcg,one-insn-per-tb=on)
-else
-  ONE_INSN=(-singlestep)
-fi
+# ONE_INSN: one instruction per translation block.
+source scripts/qemu-measure-lib.sh
 qemu "$WORK/measure.elf" "${ONE_INSN[@]}" -d exec,nochain -D "$LOG" >"$WORK/measure.out"
 MACS=$(awk '$1=="MEASURE"{print $3}' "$WORK/measure.out")
 [ -n "$MACS" ] || { echo "error: no MEASURE line" >&2; cat "$WORK/measure.out" >&2; exit 1; }

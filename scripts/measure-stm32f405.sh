@@ -35,14 +35,8 @@ echo "static RAM (data+bss): $((DATA + BSS)) bytes (two policy buffers of 40960 
 
 free_port() { python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])' 2>/dev/null || echo 47470; }
 
-# One instruction per translation block: QEMU 7.2 spells it `-singlestep`,
-# 8.1 and later `-accel tcg,one-insn-per-tb=on`.
-read -r QMAJ QMIN < <(qemu-system-arm --version | awk 'NR==1 { split($4, v, "."); print v[1], v[2] }')
-if [ "$QMAJ" -gt 8 ] || { [ "$QMAJ" -eq 8 ] && [ "$QMIN" -ge 1 ]; }; then
-  ONE_INSN=(-accel tcg,one-insn-per-tb=on)
-else
-  ONE_INSN=(-singlestep)
-fi
+# ONE_INSN: one instruction per translation block.
+source scripts/qemu-measure-lib.sh
 PORT=$(free_port)
 FIFO=$WORK/exec.fifo
 rm -f "$FIFO"; mkfifo "$FIFO"
