@@ -311,6 +311,10 @@ impl Algorithm for Naf {
         &self.cfg
     }
 
+    fn config_mut(&mut self) -> &mut Config {
+        &mut self.cfg
+    }
+
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {
         let mut flight = TrainingFlight::start(&self.cfg, self.episodes, &mut self.rng)?;
         let mut ep = NafEpisode {

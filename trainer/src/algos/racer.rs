@@ -490,6 +490,10 @@ impl Algorithm for Racer {
         &self.cfg
     }
 
+    fn config_mut(&mut self) -> &mut Config {
+        &mut self.cfg
+    }
+
     /// Flies one training episode from a random start, with gradient steps
     /// interleaved (once training has started), and stores it.
     fn run_episode(&mut self) -> Result<EpisodeSummary, TrainError> {

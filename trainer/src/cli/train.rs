@@ -11,6 +11,7 @@ use std::sync::Arc;
 use trainer::algos::{config_from_table, take_algo};
 use trainer::common::checkpoint::peek_algorithm;
 use trainer::common::run::{Fresh, Progress, Resume, Run, RunError, Trained};
+use trainer::common::sensors::SensorSpec;
 use trainer::common::{AlgoConfig, AlgoName, Algorithm};
 use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 use trainer::test_set::{test_figures, TestReport, TEST_FLIGHTS};
@@ -122,6 +123,14 @@ pub struct TrainArgs {
     /// must be this run's. The loaded policy flies the warmup episodes.
     #[arg(long, value_name = "FILE", conflicts_with = "resume")]
     pub init_policy: Option<PathBuf>,
+    /// Train with the state estimator in the loop: a sensor set as
+    /// `glider robustness --sensors` reads it (`configs/sensors/*.toml`,
+    /// docs/sensors.md). The policy is fed the extended Kalman filter's
+    /// estimate from the readings in every training episode and in the
+    /// run's evaluations (the selection); the reward, T and E stay the true
+    /// flight's. Recorded in the run's `run.json` (a resume keeps it).
+    #[arg(long, value_name = "FILE.toml", conflicts_with = "resume")]
+    pub sensors: Option<PathBuf>,
 }
 
 /// Runs `glider train`.
@@ -224,6 +233,9 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
     }
     if let Some(k) = a.precision_weight {
         s.precision_weight = Some(k);
+    }
+    if let Some(p) = &a.sensors {
+        s.sensors = Some(SensorSpec::load(p).map_err(anyhow::Error::msg)?);
     }
     let run = Run::<A>::fresh(
         cfg,

@@ -96,6 +96,14 @@ pub struct Shared {
     pub precision_width_x: f64,
     /// Width w_θ of the precision bonus's angle term, in degrees (2.5).
     pub precision_width_theta: f64,
+    /// The sensor set whose extended Kalman filter's estimate the policy is
+    /// fed in training and in the run's evaluations (`glider train
+    /// --sensors FILE.toml`; [`crate::common::sensors`]); `None` (default):
+    /// the true state. A setting of the run, not of the network: it is not
+    /// a field of `config.toml` nor of the checkpoint's config (so neither
+    /// changes for runs without it) but of `run.json`, from which a resume
+    /// restores it.
+    pub sensors: Option<crate::common::sensors::SensorSpec>,
 }
 
 impl Default for Shared {
@@ -119,6 +127,7 @@ impl Default for Shared {
             precision_weight: None,
             precision_width_x: 0.25,
             precision_width_theta: 2.5,
+            sensors: None,
         }
     }
 }
@@ -226,6 +235,10 @@ impl Shared {
                 "precision_width_theta must be finite and in (0, 180] degrees, got {}",
                 self.precision_width_theta
             ));
+        }
+        if let Some(spec) = &self.sensors {
+            spec.check()
+                .map_err(|m| TrainError::InvalidConfig(format!("sensors: {m}")))?;
         }
         if self.validation_starts > crate::common::validation::MAX_VALIDATION_STARTS {
             return bad(format!(
@@ -361,7 +374,8 @@ pub trait AlgoConfig:
 /// `Shared` was nested). Reading a TOML table takes any subset of the
 /// fields, the rest from `$Config::default()`, and refuses a key that is
 /// not one, naming it. A field left out of the lists, or listed twice, does
-/// not compile.
+/// not compile — except [`Shared::sensors`], a setting of the run
+/// (`run.json`) that is never written here and reads as `None`.
 ///
 /// ```ignore
 /// flat_config! {
@@ -461,7 +475,7 @@ macro_rules! flat_config {
     // no `..`: a field left out (or listed twice) is a compile error.
     (@complete $v:ident [$($own:ident)*] [$($sh:ident)*]) => {
         let Self { shared: _, $($own: _),* } = $v;
-        let $crate::common::Shared { $($sh: _),* } = &$v.shared;
+        let $crate::common::Shared { $($sh: _,)* sensors: _ } = &$v.shared;
     };
     (@complete $v:ident [$($own:ident)*] [$($sh:ident)*] own: [$($f:ident),+] $($rest:tt)*) => {
         $crate::common::config::flat_config!(@complete $v [$($own)* $($f)+] [$($sh)*] $($rest)*)

@@ -2,19 +2,40 @@
 //! the randomised start ([`glider_core::training_start`]), the controller's
 //! observation ([`policy_runtime::observation`]) and squash
 //! ([`policy_runtime::squash`]), and the reward of each step. The action
-//! noise is the algorithm's; it draws from the run's one generator.
+//! noise is the algorithm's; it draws from the run's one generator. With
+//! [`Shared::sensors`](crate::common::Shared::sensors) the observation is
+//! the extended Kalman filter's estimate from the sensors' readings
+//! ([`crate::common::sensors`]), not the true state; the reward, the
+//! outcome and the reported T and E stay the true flight's.
 
+use crate::common::sensors::{Feed, SensorFlight};
 use crate::common::{AlgoConfig, EpisodeSummary, TrainError};
-use glider_core::{training_start, wrap_angle, Episode, Outcome, Params, TaskConfig, N_FEATURES};
+use glider_core::{
+    training_start, wrap_angle, Episode, Outcome, Params, State, TaskConfig, N_FEATURES,
+};
 use rand::Rng;
 
 /// A training flight in progress.
-#[derive(Debug)]
 pub struct TrainingFlight {
     ep: Episode<f64>,
     ret: f64,
     cost_weight: Option<f64>,
     precision: Option<PrecisionBonus>,
+    /// The sensors and the filter, and the filter's estimate of the current
+    /// state (`--sensors`).
+    sensors: Option<(Box<SensorFlight<f64>>, State<f32>)>,
+}
+
+impl std::fmt::Debug for TrainingFlight {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TrainingFlight")
+            .field("ep", &self.ep)
+            .field("ret", &self.ret)
+            .field("cost_weight", &self.cost_weight)
+            .field("precision", &self.precision)
+            .field("estimate", &self.sensors.as_ref().map(|s| s.1))
+            .finish()
+    }
 }
 
 /// The sharper landing bonus of the training reward
@@ -60,7 +81,9 @@ impl TrainingFlight {
     /// Episode `episode` (0-based) of a run with `cfg`, from a random start:
     /// four uniform numbers from `rng`. The body is the nominal one, or this
     /// episode's randomised one ([`crate::common::randomize::episode_body`], which
-    /// draws nothing from `rng`).
+    /// draws nothing from `rng`). With sensors, then the sensors' seed and
+    /// the initial estimate's error ([`SensorFlight::new`]; the filter's
+    /// model is the nominal body), and the first reading is taken.
     ///
     /// # Errors
     /// [`TrainError::Param`] for an invalid body, [`TrainError::Episode`] for
@@ -74,9 +97,23 @@ impl TrainingFlight {
         let shared = cfg.shared();
         let task: TaskConfig<f64> = shared.task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
-        let ep = Episode::new(params, task, training_start(u)).map_err(TrainError::Episode)?;
+        let start = training_start(u);
+        let ep = Episode::new(params, task, start).map_err(TrainError::Episode)?;
+        let sensors = match &shared.sensors {
+            Some(spec) => {
+                let est = Params::<f32>::new(shared.body_beta as f32, shared.body_rho as f32)
+                    .map_err(TrainError::Param)?;
+                let mut sf =
+                    SensorFlight::new(spec, Feed::Estimator, params, est, task.dt, start, rng)
+                        .map_err(|m| TrainError::InvalidConfig(format!("sensors: {m}")))?;
+                let (fed, _) = sf.observe(&start);
+                Some((Box::new(sf), fed))
+            }
+            None => None,
+        };
         Ok(Self {
             ep,
+            sensors,
             ret: 0.0,
             cost_weight: shared.cost_weight,
             precision: shared.precision_weight.map(|weight| PrecisionBonus {
@@ -88,9 +125,13 @@ impl TrainingFlight {
     }
 
     /// The controller's observation of the current state: what the exported
-    /// policy will see in flight, bit for bit.
+    /// policy will see in flight, bit for bit (with sensors, of the filter's
+    /// estimate).
     pub fn observation(&self) -> [f32; N_FEATURES] {
-        policy_runtime::observation(self.ep.state())
+        match &self.sensors {
+            Some((_, fed)) => policy_runtime::observation(fed),
+            None => policy_runtime::observation(self.ep.state()),
+        }
     }
 
     /// Holds the torque τ = tanhf(a) (the controller's squash, in f32; the
@@ -99,8 +140,15 @@ impl TrainingFlight {
     /// # Errors
     /// [`TrainError::Episode`] if the simulation refuses the step.
     pub fn step(&mut self, action: f32) -> Result<Step, TrainError> {
-        let tau = policy_runtime::squash(action) as f64;
+        let tau32 = policy_runtime::squash(action);
+        let tau = tau32 as f64;
         let s = self.ep.step_torque(tau).map_err(TrainError::Episode)?;
+        if let Some((sf, fed)) = &mut self.sensors {
+            sf.held(tau32);
+            if s.outcome.is_none() {
+                *fed = sf.observe(self.ep.state()).0;
+            }
+        }
         // The paper's reward carries the cost once; a weight W adds the
         // other W − 1 (without a weight the reward is the task's, bit for bit).
         let mut reward = match self.cost_weight {
@@ -178,6 +226,54 @@ mod tests {
                 return (r, o);
             }
         }
+    }
+
+    /// The sensors change what the policy sees, not the flight: holding the
+    /// same actions, a flight with the nominal sensor set has the same
+    /// start, rewards and outcome as without, bit for bit (the sensors draw
+    /// from the generator after the start); its observations are the
+    /// filter's, off the true state's by no more than the set's noise.
+    #[test]
+    fn sensors_change_the_observation_only() {
+        let spec: crate::common::sensors::SensorSpec = toml::from_str(
+            &std::fs::read_to_string(
+                std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("../configs/sensors/nominal.toml"),
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        let plain = energy(None);
+        let mut with = energy(None);
+        with.shared.sensors = Some(spec);
+        let fly = |cfg: &racer::Config| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+            let mut f = TrainingFlight::start(cfg, 0, &mut rng).unwrap();
+            let (mut rewards, mut obs, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+            loop {
+                obs.push(f.observation());
+                truth.push(policy_runtime::observation(f.ep.state()));
+                let s = f.step(0.3).unwrap();
+                rewards.push(s.reward);
+                if let Some(o) = s.outcome {
+                    return (rewards, o, obs, truth);
+                }
+            }
+        };
+        let (r0, o0, obs0, truth0) = fly(&plain);
+        let (r1, o1, obs1, truth1) = fly(&with);
+        assert_eq!((r0, o0), (r1, o1));
+        assert_eq!(truth0, truth1);
+        assert_eq!(obs0, truth0);
+        assert_ne!(obs1, truth1);
+        // The raw features (u, v, w, x, y, cos θ, sin θ): the largest error
+        // is the position's, below 1 model unit (5 σ of the fix, 0.2).
+        let worst = obs1
+            .iter()
+            .zip(&truth1)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(p, q)| (p - q).abs()))
+            .fold(0.0f32, f32::max);
+        assert!(worst > 0.0 && worst < 1.0, "largest feature error {worst}");
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! | [`standardize`] | the observation standardiser and the reward scale |
 //! | [`randomize`] | the per-episode randomised body (log-normal factors on Ψ) |
 //! | [`validation`] | the held-out validation, confirmation and test starts, and the scores that select a network on them |
+//! | [`sensors`] | the sensor model and the state estimator between a flight and its policy (`--sensors`) |
 //! | [`env`](mod@env) | one training flight in the environment: start, observation, action noise, step |
 //! | [`evaluate`] | the exported actor: policy file contents and deterministic flights through `policy-runtime`'s forward pass |
 //! | [`checkpoint`] | the checkpoint file: a header naming the algorithm, CRC, postcard body |
@@ -30,6 +31,7 @@ pub mod net;
 pub mod randomize;
 pub mod rollout;
 pub mod run;
+pub mod sensors;
 pub mod standardize;
 pub mod validation;
 
@@ -129,6 +131,9 @@ pub trait Algorithm: Sized + Serialize + DeserializeOwned {
     fn new(cfg: Self::Config) -> Result<Self, TrainError>;
     /// The run's settings.
     fn config(&self) -> &Self::Config;
+    /// The run's settings, to restore what the checkpoint does not hold
+    /// (a resumed run's [`Shared::sensors`], from `run.json`).
+    fn config_mut(&mut self) -> &mut Self::Config;
     /// Flies one training episode, learning during or after it.
     ///
     /// # Errors

@@ -166,6 +166,11 @@ pub struct RunInfo {
     /// replace that file; any other existing file needs `--force`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exported_crc: Option<u32>,
+    /// The sensor set the policy flies from in training and in the run's
+    /// evaluations (`--sensors`; [`Shared::sensors`](crate::common::Shared::sensors)),
+    /// if any: a resume restores it from here.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<crate::common::sensors::SensorSpec>,
 }
 
 /// The measurement behind a thread count picked at run time
@@ -427,6 +432,7 @@ impl<A: Algorithm> Run<A> {
             thread_pick,
             run_id: new_run_id(),
             exported_crc: None,
+            sensors: algo.config().shared().sensors.clone(),
         };
         Ok(Self {
             algo,
@@ -469,7 +475,7 @@ impl<A: Algorithm> Run<A> {
         check_resumable(dir)?;
         let ckpt = dir.join("checkpoint.bin");
         let lock = RunLock::take(dir)?;
-        let (algo, mark) = A::load_marked(&ckpt)?;
+        let (mut algo, mark) = A::load_marked(&ckpt)?;
         let run_json = dir.join("run.json");
         let text = read_text(&run_json, MAX_CONFIG_BYTES)?;
         let mut info: RunInfo = serde_json::from_str(&text).map_err(|source| RunError::Json {
@@ -528,6 +534,7 @@ impl<A: Algorithm> Run<A> {
             check_output(&info.out)?;
         }
         crate::fsio::check_writable(&info.out)?;
+        algo.config_mut().shared_mut().sensors = info.sensors.clone();
         Ok(Self {
             algo,
             dir: dir.to_path_buf(),
@@ -636,7 +643,14 @@ struct Report<'a, C, T> {
     selected_episode: u64,
     eval_f64: &'a Flight,
     eval_f32: &'a Flight,
-    /// The exported network on the validation set (f64 body).
+    /// The sensor set of a `--sensors` run, and the exported network's
+    /// flight from the origin fed the filter's estimate from it (f64 body).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensors: Option<&'a crate::common::sensors::SensorSpec>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    eval_sensors: Option<Flight>,
+    /// The exported network on the validation set (f64 body; from the
+    /// sensors in a `--sensors` run).
     validation: ValidationSummary,
     /// The exported network on the confirmation set, if the run has one.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -666,14 +680,25 @@ fn export<A: Algorithm, T: Serialize>(
         }
     };
     let (net, md) = actor_net(&exported)?;
-    let (eval_f64, validation) = fly_evaluation(&net, &md, Precision::F64, vset)?;
+    // The policy file records its flight from the true state; a run with
+    // sensors also reports (and selected on) the flights from them.
+    let sensors = info.sensors.as_ref();
+    let (eval_f64, mut validation) = fly_evaluation(&net, &md, Precision::F64, vset, None)?;
+    let eval_sensors = match sensors {
+        Some(_) => {
+            let (f, v) = fly_evaluation(&net, &md, Precision::F64, vset, sensors)?;
+            validation = v;
+            Some(f)
+        }
+        None => None,
+    };
     let cset = confirmation_set(exported.config());
     let confirmation = if cset.is_empty() {
         None
     } else {
-        Some(fly_summary(&net, &md, Precision::F64, &cset)?)
+        Some(fly_summary(&net, &md, Precision::F64, &cset, sensors)?)
     };
-    let (eval_f32, _) = fly_evaluation(&net, &md, Precision::F32, &[])?;
+    let (eval_f32, _) = fly_evaluation(&net, &md, Precision::F32, &[], None)?;
     let spec = actor_spec(&exported, name, Some(eval_f64.evaluation()))?;
     let bytes = encode_spec(&spec)?;
     let test = test(bytes.as_bytes())?;
@@ -698,6 +723,8 @@ fn export<A: Algorithm, T: Serialize>(
         selected_episode: selected,
         eval_f64: &eval_f64,
         eval_f32: &eval_f32,
+        sensors,
+        eval_sensors,
         validation,
         confirmation,
         test: &test,

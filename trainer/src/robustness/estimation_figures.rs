@@ -54,6 +54,27 @@ fn log_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo, hi)
 }
 
+/// The powers of ten from `lo` to `hi` (both powers of ten, as
+/// [`log_range`] gives them).
+fn decades(lo: f64, hi: f64) -> Vec<f64> {
+    let (a, b) = (lo.log10().round() as i32, hi.log10().round() as i32);
+    (a..=b).map(|k| 10f64.powi(k)).collect()
+}
+
+/// `10⁻³` for 0.001: a decade's label.
+fn power_of_ten(v: f64) -> String {
+    const SUP: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let k = v.log10().round() as i32;
+    let mut s = String::from("10");
+    if k < 0 {
+        s.push('⁻');
+    }
+    for d in k.unsigned_abs().to_string().bytes() {
+        s.push(SUP[(d - b'0') as usize]);
+    }
+    s
+}
+
 /// A line series of positive finite points only (a log axis cannot show 0).
 fn positive(points: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
     points
@@ -118,12 +139,20 @@ impl Figure for Panels<'_> {
                 .margin(10)
                 .x_label_area_size(36)
                 .y_label_area_size(64)
-                .build_cartesian_2d(0.0..t_max, (lo..hi).log_scale())
+                .build_cartesian_2d(
+                    0.0..t_max,
+                    (lo..hi).log_scale().with_key_points(decades(lo, hi)),
+                )
                 .map_err(|e| e.to_string())?;
+            // A grid line and a label at each decade and each 20 of t, no
+            // unlabelled minor lines.
             chart
                 .configure_mesh()
                 .x_desc("t")
-                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .x_labels(((t_max / 20.0).floor() as usize + 1).max(2))
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| power_of_ten(*v))
+                .max_light_lines(0)
                 .draw()
                 .map_err(|e| e.to_string())?;
             for l in &self.lines[i] {

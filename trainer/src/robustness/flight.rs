@@ -139,7 +139,7 @@ impl<'a> Pilot<'a> {
                 let est =
                     Params::<f32>::new(md.beta as f32, md.rho as f32).map_err(EvalError::Param)?;
                 Some(
-                    SensorFlight::new(sc, params, est, md.dt, start, rng)
+                    SensorFlight::new(&sc.spec, sc.feed, params, est, md.dt, start, rng)
                         .map_err(|e| EvalError::Start(format!("sensors: {e}")))?,
                 )
             }

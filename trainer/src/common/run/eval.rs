@@ -8,13 +8,15 @@ use super::checkpointer::Clock;
 use super::{Best, RunError, RunInfo};
 use crate::common::csvlog::{EvalRow, Log};
 use crate::common::evaluate::{metadata, ActorNet};
+use crate::common::sensors::{SensorPilot, SensorSpec};
 use crate::common::validation::{
     best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_confirmed,
     validation_can_matter, validation_set, ValidationStart, ValidationSummary,
 };
 use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
-use crate::flight::eval::{EvalError, Flight, Precision};
+use crate::flight::eval::{fly_with_from, EvalError, Flight, Precision};
 use glider_core::Objective;
+use glider_core::State;
 use policy_runtime::Metadata;
 use std::path::Path;
 
@@ -30,7 +32,8 @@ pub fn actor_net<A: Algorithm>(algo: &A) -> Result<(ActorNet, Metadata), EvalErr
 }
 
 /// The origin flight and the validation flights of `algo`'s current
-/// network, flown through the runtime's forward pass on the actor directly.
+/// network, flown through the runtime's forward pass on the actor directly
+/// (from the run's sensors, if it has them).
 ///
 /// # Errors
 /// [`EvalError`].
@@ -40,11 +43,15 @@ pub fn evaluate<A: Algorithm>(
     set: &[ValidationStart],
 ) -> Result<(Flight, ValidationSummary), EvalError> {
     let (net, md) = actor_net(algo)?;
-    fly_evaluation(&net, &md, precision, set)
+    let sensors = algo.config().shared().sensors.as_ref();
+    fly_evaluation(&net, &md, precision, set, sensors)
 }
 
 /// The flights of [`evaluate`] for the runtime form of the network: the
-/// origin flight beside the set's, on rayon's current pool.
+/// origin flight beside the set's, on rayon's current pool. With `sensors`
+/// the network is fed the extended Kalman filter's estimate from that
+/// sensor set's readings ([`SensorPilot`], the same readings at every
+/// evaluation).
 ///
 /// # Errors
 /// A flight that cannot be flown at all (the origin flight's error first).
@@ -53,10 +60,11 @@ pub fn fly_evaluation(
     md: &Metadata,
     precision: Precision,
     set: &[ValidationStart],
+    sensors: Option<&SensorSpec>,
 ) -> Result<(Flight, ValidationSummary), EvalError> {
     let (origin, flights) = rayon::join(
-        || fly_origin(net, md, precision),
-        || fly_each(net, md, precision, set),
+        || fly_origin(net, md, precision, sensors),
+        || fly_each(net, md, precision, set, sensors),
     );
     Ok((origin?, ValidationSummary::of(&flights?)))
 }
@@ -69,9 +77,15 @@ pub fn fly_origin(
     net: &ActorNet,
     md: &Metadata,
     precision: Precision,
+    sensors: Option<&SensorSpec>,
 ) -> Result<Flight, EvalError> {
-    let mut n = net.clone();
-    crate::flight::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
+    match sensors {
+        None => {
+            let mut n = net.clone();
+            crate::flight::eval::fly_with(&mut |s| n.torque(s), md, 0.0, 0.0, precision)
+        }
+        Some(_) => fly_one(net, md, precision, &State::default(), [1.0; 6], sensors),
+    }
 }
 
 /// The summary of `net`'s flights from the starts of `set` (the
@@ -85,26 +99,66 @@ pub fn fly_summary(
     md: &Metadata,
     precision: Precision,
     set: &[ValidationStart],
+    sensors: Option<&SensorSpec>,
 ) -> Result<ValidationSummary, EvalError> {
-    Ok(ValidationSummary::of(&fly_each(net, md, precision, set)?))
+    Ok(ValidationSummary::of(&fly_each(
+        net, md, precision, set, sensors,
+    )?))
 }
 
-/// [`fly_set_with`] of `net` over `set`, each flight with its own copy of
-/// the network on rayon's current pool, collected in order: neither the
-/// flights nor the first error depend on the pool's size.
+/// One flight of a copy of `net` from `start` with Ψ scaled by `xi`, from
+/// `sensors` if given ([`fly_with_from`]).
+fn fly_one(
+    net: &ActorNet,
+    md: &Metadata,
+    precision: Precision,
+    start: &State<f64>,
+    xi: [f64; 6],
+    sensors: Option<&SensorSpec>,
+) -> Result<Flight, EvalError> {
+    let mut n = net.clone();
+    match sensors {
+        None => fly_with_from(&mut |s| n.torque(s), md, start, xi, precision),
+        Some(spec) => {
+            let mut sp = SensorPilot::new(spec, md.beta, md.rho, md.dt, start)
+                .map_err(|m| EvalError::Start(format!("sensors: {m}")))?;
+            fly_with_from(
+                &mut |s| sp.torque(s, &mut |e| n.torque(e)),
+                md,
+                start,
+                xi,
+                precision,
+            )
+        }
+    }
+}
+
+/// [`fly_set_with`]'s flights of `net` over `set` (from `sensors` if
+/// given), each flight with its own copy of the network on rayon's current
+/// pool, collected in order: neither the flights nor the first error
+/// depend on the pool's size. A flight whose state the controller refuses
+/// is `None`.
 fn fly_each(
     net: &ActorNet,
     md: &Metadata,
     precision: Precision,
     set: &[ValidationStart],
+    sensors: Option<&SensorSpec>,
 ) -> Result<Vec<Option<Flight>>, EvalError> {
     use rayon::prelude::*;
     let flights: Vec<Result<Option<Flight>, EvalError>> = set
         .par_iter()
-        .map(|v| {
-            let mut n = net.clone();
-            fly_set_with(&mut |s| n.torque(s), md, std::slice::from_ref(v), precision)
-                .map(|mut f| f.pop().flatten())
+        .map(|v| match sensors {
+            None => {
+                let mut n = net.clone();
+                fly_set_with(&mut |s| n.torque(s), md, std::slice::from_ref(v), precision)
+                    .map(|mut f| f.pop().flatten())
+            }
+            Some(_) => match fly_one(net, md, precision, &v.state, v.xi, sensors) {
+                Ok(f) => Ok(Some(f)),
+                Err(EvalError::State { .. }) => Ok(None),
+                Err(e) => Err(e),
+            },
         })
         .collect();
     flights.into_iter().collect()
@@ -123,6 +177,8 @@ pub(super) struct Evaluator {
     pool: rayon::ThreadPool,
     /// The run's objective is energy (the score's cost).
     energy: bool,
+    /// The run's sensors ([`Shared::sensors`](crate::common::Shared::sensors)).
+    sensors: Option<SensorSpec>,
 }
 
 impl Evaluator {
@@ -142,6 +198,7 @@ impl Evaluator {
             cset: confirmation_set(cfg),
             pool,
             energy: shared.objective == Objective::Energy,
+            sensors: shared.sensors.clone(),
         })
     }
 
@@ -166,10 +223,9 @@ impl Evaluator {
         // A network perfect on the validation set is confirmed on the
         // confirmation set (if the run has one).
         let conf = if needs_confirmation(&val, self.cset.len()) {
-            Some(
-                self.pool
-                    .install(|| fly_summary(&net, &md, Precision::F64, &self.cset))?,
-            )
+            Some(self.pool.install(|| {
+                fly_summary(&net, &md, Precision::F64, &self.cset, self.sensors.as_ref())
+            })?)
         } else {
             None
         };
@@ -208,16 +264,16 @@ impl Evaluator {
             && !self.vset.is_empty()
             && info.perfect_since.is_some_and(|p| episode > p);
         if !may_skip {
-            let (f, val) = self
-                .pool
-                .install(|| fly_evaluation(net, md, Precision::F64, &self.vset))?;
+            let (f, val) = self.pool.install(|| {
+                fly_evaluation(net, md, Precision::F64, &self.vset, self.sensors.as_ref())
+            })?;
             return Ok((f, val, false));
         }
-        let f = fly_origin(net, md, Precision::F64)?;
+        let f = fly_origin(net, md, Precision::F64, self.sensors.as_ref())?;
         if validation_can_matter(info.best.as_ref().map(|b| &b.score), &f) {
-            let val = self
-                .pool
-                .install(|| fly_summary(net, md, Precision::F64, &self.vset))?;
+            let val = self.pool.install(|| {
+                fly_summary(net, md, Precision::F64, &self.vset, self.sensors.as_ref())
+            })?;
             Ok((f, val, false))
         } else {
             Ok((f, ValidationSummary::of(&[]), true))
