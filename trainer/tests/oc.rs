@@ -161,3 +161,83 @@ fn bad_input_gives_one_error_line_and_exit_2() {
         "no feasible landing found",
     );
 }
+
+/// `glider sweep oc` on a 2-cell grid (the (0.1, 200) body, both
+/// objectives, the committed policies standing in as the cells' exports),
+/// on a coarse grid (10 substeps, Δt = 2) so that each solve takes seconds:
+/// the time problem and the energy problem bounded by the energy policy's T
+/// are solved from the policies' flights, a second call is a no-op, and
+/// collect sets each cell beside its optimum (the free energy problem, not
+/// solved, is null).
+#[test]
+fn sweep_oc_solves_a_small_grid_and_collect_reads_it() {
+    let dir = tmp("sweep-oc");
+    let d = dir.display().to_string();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let ok = |args: &[&str]| {
+        let o = glider(args);
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    ok(&[
+        "sweep", "plan", "--dir", &d, "--rho", "200", "--beta", "0.1", "--steps", "20000",
+    ]);
+    for (cell, obj) in [
+        ("000-time-b0.1-r200-s1", "time"),
+        ("001-energy-b0.1-r200-s1", "energy"),
+    ] {
+        let c = dir.join("cells").join(cell);
+        std::fs::create_dir_all(&c).unwrap();
+        for ext in ["policy", "json"] {
+            std::fs::copy(
+                root.join(format!("policies/{obj}-b0.1-r200.{ext}")),
+                c.join(format!("{cell}.{ext}")),
+            )
+            .unwrap();
+        }
+    }
+    let small = ["--substeps", "10", "--interval", "2", "--max-iter", "300"];
+    for k in ["0", "2"] {
+        let mut a = vec!["sweep", "oc", "--dir", &d, "--index", k];
+        a.extend(small);
+        let out = ok(&a);
+        assert!(out.contains("1 of 1 problems solved (1 this run)"), "{out}");
+    }
+    let mut again = vec!["sweep", "oc", "--dir", &d, "--index", "0"];
+    again.extend(small);
+    assert!(ok(&again).contains("1 of 1 problems solved (0 this run)"));
+    ok(&["sweep", "collect", "--dir", &d, "--held-out-flights", "0"]);
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let cells = j["cells"].as_array().unwrap();
+    let time = &cells[0];
+    assert_eq!(time["oc"]["status"], "Solve_Succeeded", "{time}");
+    let t_oc = time["oc"]["T"].as_f64().unwrap();
+    // The coarse grid's optimum is near the fine one's (114.99).
+    assert!((113.0..117.0).contains(&t_oc), "{time}");
+    assert!(time["rl_over_oc"].as_f64().unwrap() > 0.98, "{time}");
+    let energy = &cells[1];
+    assert!(
+        energy["oc"].is_null() && energy["oc_error"].is_null(),
+        "{energy}"
+    );
+    let at_t = &energy["oc_at_t"];
+    assert_eq!(at_t["status"], "Solve_Succeeded", "{energy}");
+    let t_max = at_t["t_max"].as_f64().unwrap();
+    assert!(at_t["T"].as_f64().unwrap() <= t_max + 1e-9, "{energy}");
+    assert_eq!(
+        t_max,
+        energy["T"].as_f64().unwrap(),
+        "bounded by the policy's own T"
+    );
+    // The committed energy policy spends more than the optimum at its T.
+    assert!(
+        energy["rl_over_oc_at_t"].as_f64().unwrap() > 1.0,
+        "{energy}"
+    );
+    assert_eq!(j["oc_valid"], 1);
+}

@@ -649,6 +649,22 @@ fn a_killed_local_run_resumes_and_the_slurm_scripts_are_an_afterok_array() {
             && out.contains("sbatch --dependency=afterok:${jid%%;*}"),
         "{out}"
     );
+    // The optimal control of the 2 time cells (2 problems; no energy
+    // cell, so no bounded one): an array after the training, collect after it.
+    let oc = std::fs::read_to_string(whole.join("oc.sbatch")).unwrap();
+    for want in [
+        "#SBATCH --array=0-1%1\n",
+        "sweep oc --dir",
+        "--index slurm",
+        "logs/oc_%A_%a.out",
+    ] {
+        assert!(oc.contains(want), "oc.sbatch lacks {want:?}:\n{oc}");
+    }
+    assert!(
+        out.contains("ojid=$(sbatch --parsable --dependency=afterok:${jid%%;*}")
+            && out.contains("sbatch --dependency=afterany:${ojid%%;*}"),
+        "{out}"
+    );
 }
 
 #[test]

@@ -37,6 +37,37 @@ enum SweepCommand {
     Collect(CollectArgs),
     /// Classify the flight pattern of policy files (deterministic flight from the origin).
     Pattern(PatternArgs),
+    /// Solve every cell's optimal-control problem with `glider oc` (IPOPT; a
+    /// glider built with `--features oc`) into DIR/oc/: time, energy with T
+    /// free, energy no later than each energy cell's policy; resumable.
+    Oc(OcArgs),
+}
+
+#[derive(Debug, Args)]
+struct OcArgs {
+    /// The sweep directory.
+    #[arg(long)]
+    dir: PathBuf,
+    /// Only problem K of the list (`--list`); a Slurm array task takes
+    /// `$SLURM_ARRAY_TASK_ID` with `--index slurm`.
+    #[arg(long)]
+    index: Option<String>,
+    /// Print the problems, their guesses and where they stand; solve nothing.
+    #[arg(long)]
+    list: bool,
+    /// Also solve again the problems whose solve failed before.
+    #[arg(long)]
+    retry_failed: bool,
+    /// IPOPT iterations per solve (`glider oc --max-iter`) [default: glider oc's].
+    #[arg(long)]
+    max_iter: Option<u32>,
+    /// RK4 substeps per interval (`glider oc --substeps`) [default: the
+    /// simulator's 100, what the policies fly].
+    #[arg(long)]
+    substeps: Option<u32>,
+    /// Control interval (`glider oc --interval`) [default: 0.5, the policies'].
+    #[arg(long)]
+    interval: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -336,6 +367,81 @@ fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn oc_cmd(a: OcArgs) -> Result<()> {
+    use trainer::sweep::oc::{oc_state, problems, solve_all, Guess, OcOptions, OcState};
+    let plan = Plan::load(&a.dir)?;
+    let index = match a.index.as_deref() {
+        None => None,
+        Some("slurm") => {
+            let v = std::env::var("SLURM_ARRAY_TASK_ID")
+                .map_err(|_| anyhow::anyhow!("--index slurm: SLURM_ARRAY_TASK_ID is not set"))?;
+            Some(
+                v.trim().parse().map_err(|_| {
+                    anyhow::anyhow!("SLURM_ARRAY_TASK_ID {v:?} is not a problem index")
+                })?,
+            )
+        }
+        Some(k) => Some(
+            k.parse()
+                .map_err(|_| anyhow::anyhow!("--index {k:?} is not a problem index or `slurm`"))?,
+        ),
+    };
+    if a.max_iter == Some(0) {
+        bail!("--max-iter must be at least 1");
+    }
+    if a.substeps == Some(0) {
+        bail!("--substeps must be at least 1");
+    }
+    if a.interval.is_some_and(|i| !(i.is_finite() && i > 0.0)) {
+        bail!("--interval must be finite and positive");
+    }
+    let mut out = std::io::stdout();
+    if a.list {
+        for (k, p) in problems(&a.dir, &plan).iter().enumerate() {
+            let guess = match &p.guess {
+                Guess::SamePolicy(f) => format!("policy {f}"),
+                Guess::OtherPolicy(f) => format!("other objective's policy {f}"),
+                Guess::Constant => "constant torque".into(),
+            };
+            let st = match oc_state(&a.dir, &p.name) {
+                _ if p.cell.is_some() && p.t_max.is_none() => "waits for its cell's policy".into(),
+                OcState::Pending => "pending".to_string(),
+                OcState::Solved => "solved".into(),
+                OcState::Failed { exit_code, error } => format!("failed ({exit_code}: {error})"),
+            };
+            let bound = p.t_max.map_or(String::new(), |t| format!(", T <= {t:.4}"));
+            writeln!(out, "{k} {}{bound}: from {guess}; {st}", p.name)?;
+        }
+        return Ok(());
+    }
+    let o = OcOptions {
+        max_iter: a.max_iter,
+        substeps: a.substeps,
+        interval: a.interval,
+        retry_failed: a.retry_failed,
+        index,
+    };
+    let r = solve_all(&a.dir, &plan, &exe()?, &o, &mut |k, n, name| {
+        eprintln!("[{}/{n}] glider oc: {name}", k + 1);
+    })?;
+    writeln!(
+        out,
+        "{}: {} of {} problems solved ({} this run), {} waiting for their cell's policy",
+        a.dir.display(),
+        r.already + r.solved.len(),
+        r.total,
+        r.solved.len(),
+        r.waiting.len()
+    )?;
+    for f in &r.skipped_failed {
+        writeln!(out, "skipped (failed before; --retry-failed to retry): {f}")?;
+    }
+    if !r.failed.is_empty() {
+        bail!("{} solves failed: {}", r.failed.len(), r.failed.join("; "));
+    }
+    Ok(())
+}
+
 fn slurm(a: SlurmArgs) -> Result<()> {
     let plan = Plan::load(&a.dir)?;
     let o = SlurmOptions {
@@ -355,6 +461,14 @@ fn slurm(a: SlurmArgs) -> Result<()> {
     for c in &s.commands {
         writeln!(out, "{c}")?;
     }
+    writeln!(
+        out,
+        "then the optimal control of every cell ({}; a glider built with --features oc), and collect again:",
+        s.oc.display()
+    )?;
+    for c in &s.oc_commands {
+        writeln!(out, "{c}")?;
+    }
     Ok(())
 }
 
@@ -369,7 +483,7 @@ fn collect(a: CollectArgs) -> Result<()> {
     )?;
     writeln!(
         std::io::stdout(),
-        "{}: {} of {} cells finished, {} within tolerance; {} not finished, {} failed; wrote summary.md, summary.json, phase.svg",
+        "{}: {} of {} cells finished, {} within tolerance; {} not finished, {} failed; wrote summary.md, summary.json, phase.svg, oc-ratio.svg",
         a.dir.display(),
         s.finished,
         s.planned,
@@ -442,5 +556,6 @@ pub fn run_cli(a: SweepArgs) -> Result<()> {
         SweepCommand::Slurm(s) => slurm(s),
         SweepCommand::Collect(c) => collect(c),
         SweepCommand::Pattern(p) => pattern_cmd(p),
+        SweepCommand::Oc(o) => oc_cmd(o),
     }
 }

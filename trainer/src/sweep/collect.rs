@@ -3,6 +3,7 @@
 //! its flight pattern, and writes `DIR/summary.{md,json}`, `DIR/phase.svg`
 //! and one flight figure per cell (`cells/NAME/flight.{csv,svg}`).
 use super::cell::{state, CellState};
+use super::oc::{at_t_name, free_name, oc_state, read_result, OcResult, OcState};
 use super::pattern::{classify, Pattern, Verdict};
 use super::plan::{Objective, Plan};
 use crate::flight::eval::{fly, read_policy, Precision};
@@ -82,6 +83,19 @@ pub struct CellSummary {
     pub wall_s: Option<f64>,
     /// Threads the training used (from the policy's JSON).
     pub threads: Option<u64>,
+    /// The optimum of the cell's problem (`glider sweep oc`: time, or
+    /// energy with T free), if solved; null where there is no solution.
+    pub oc: Option<OcResult>,
+    /// Energy cells: the optimum with T bounded by the policy's own T.
+    pub oc_at_t: Option<OcResult>,
+    /// Why the cell's problem has no solution (`glider oc`'s last error
+    /// line), if its solve failed.
+    pub oc_error: Option<String>,
+    /// The policy's cost over the optimum's, where both are valid: T / T_oc
+    /// (time), E / E_oc with T free (energy).
+    pub rl_over_oc: Option<f64>,
+    /// Energy cells: E / E_oc at the policy's own T.
+    pub rl_over_oc_at_t: Option<f64>,
 }
 
 /// The whole summary (`summary.json`).
@@ -97,6 +111,8 @@ pub struct Summary {
     pub missing: Vec<String>,
     /// Names of the failed cells (training failed or the policy cannot be flown).
     pub failed: Vec<String>,
+    /// Cells whose own problem has a valid optimum (`oc`, IPOPT converged).
+    pub oc_valid: usize,
     /// The per-cell budget.
     pub budget: super::plan::Budget,
     /// Every cell of the plan.
@@ -219,6 +235,11 @@ pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
             env_steps: None,
             wall_s: None,
             threads: None,
+            oc: None,
+            oc_at_t: None,
+            oc_error: None,
+            rl_over_oc: None,
+            rl_over_oc_at_t: None,
         };
         match st {
             CellState::Finished => {
@@ -234,6 +255,7 @@ pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
             }
             CellState::Pending | CellState::Started => missing.push(c.name.clone()),
         }
+        add_oc(dir, &mut s);
         cells.push(s);
     }
     let finished = cells.iter().filter(|c| c.status == "finished").count();
@@ -241,14 +263,45 @@ pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
         .iter()
         .filter(|c| c.within_tolerance == Some(true))
         .count();
+    let oc_valid = cells
+        .iter()
+        .filter(|c| c.oc.as_ref().is_some_and(OcResult::valid))
+        .count();
     Summary {
         planned: plan.cells.len(),
         finished,
         within_tolerance: within,
         missing,
         failed,
+        oc_valid,
         budget: plan.budget.clone(),
         cells,
+    }
+}
+
+/// The cell's optima (`glider sweep oc`'s results in `dir/oc/`) and the
+/// policy's ratios to them.
+fn add_oc(dir: &Path, s: &mut CellSummary) {
+    let free = free_name(s.objective, s.beta, s.rho);
+    s.oc = read_result(dir, &free);
+    if s.oc.is_none() {
+        if let OcState::Failed { exit_code, error } = oc_state(dir, &free) {
+            s.oc_error = Some(format!("exit code {exit_code}: {error}"));
+        }
+    }
+    if s.objective == Objective::Energy {
+        s.oc_at_t = read_result(dir, &at_t_name(&s.name));
+    }
+    let ratio = |policy: Option<f64>, oc: &Option<OcResult>, time: bool| {
+        let oc = oc.as_ref().filter(|o| o.valid())?;
+        let (p, o) = (policy?, if time { oc.t } else { oc.e });
+        (p.is_finite() && o > 0.0).then(|| p / o)
+    };
+    let time = s.objective == Objective::Time;
+    let cost = if time { s.t } else { s.e };
+    s.rl_over_oc = ratio(cost, &s.oc, time);
+    if !time {
+        s.rl_over_oc_at_t = ratio(cost, &s.oc_at_t, false);
     }
 }
 
@@ -273,11 +326,23 @@ pub fn markdown(s: &Summary) -> String {
     if !s.failed.is_empty() {
         m += &format!("\nFailed ({}): {}\n", s.failed.len(), s.failed.join(", "));
     }
-    m += "\n| # | objective | β | ρ* | I | seed | status | within | x_T | θ_T | T | E | pattern | held-out within | steps | wall s |\n";
-    m += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    m += &format!(
+        "\n{} of {} cells have a valid optimum of their problem (`glider sweep oc`); OC: T of the \
+         fastest landing (time) or E of the cheapest with T free (energy), RL/OC the policy's T or E over it; \
+         at T: the cheapest landing no later than the policy's.\n",
+        s.oc_valid, s.planned
+    );
+    m += "\n| # | objective | β | ρ* | I | seed | status | within | x_T | θ_T | T | E | pattern | held-out within | steps | wall s | OC | RL/OC | OC E at T | RL/OC at T |\n";
+    m += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for c in &s.cells {
+        let oc = |o: &Option<OcResult>, time: bool| match o {
+            Some(r) if r.valid() => format!("{:.4}", if time { r.t } else { r.e }),
+            Some(r) => format!("({})", r.status),
+            None => "–".into(),
+        };
+        let time = c.objective == Objective::Time;
         m += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.index,
             c.objective.name(),
             c.beta,
@@ -302,6 +367,13 @@ pub fn markdown(s: &Summary) -> String {
             )),
             c.env_steps.map_or("–".into(), |v| v.to_string()),
             opt(c.wall_s, 0),
+            match (&c.oc, &c.oc_error) {
+                (None, Some(e)) => format!("failed ({})", e.replace('|', "/")),
+                _ => oc(&c.oc, time),
+            },
+            opt(c.rl_over_oc, 3),
+            if time { "".into() } else { oc(&c.oc_at_t, false) },
+            opt(c.rl_over_oc_at_t, 3),
         );
     }
     m

@@ -12,6 +12,8 @@
 
 pub mod cell;
 pub mod collect;
+pub mod oc;
+pub mod oc_map;
 pub mod pattern;
 pub mod phase;
 pub mod plan;

@@ -3,7 +3,10 @@
 //! a cell resumes from its checkpoint, a finished cell is a no-op);
 //! `DIR/collect.sbatch` runs `glider sweep collect` once the whole array has
 //! succeeded (submitted with `--dependency=afterok:ARRAY_JOB_ID`). Logs go
-//! to `DIR/logs/` as `%A_%a` (array job, task).
+//! to `DIR/logs/` as `%A_%a` (array job, task). `DIR/oc.sbatch` solves the
+//! optimal-control problems (`glider sweep oc --index slurm`, one array
+//! task per problem, after the training array; a glider built with
+//! `--features oc`), and collect runs again after it.
 use super::plan::Plan;
 use super::SweepError;
 use crate::fsio::write_atomic;
@@ -54,8 +57,13 @@ pub struct Scripts {
     pub sweep: PathBuf,
     /// `DIR/collect.sbatch`.
     pub collect: PathBuf,
+    /// `DIR/oc.sbatch`.
+    pub oc: PathBuf,
     /// The shell commands that submit the array and then collect.
     pub commands: Vec<String>,
+    /// The shell commands that then submit the optimal-control array and
+    /// collect once more after it.
+    pub oc_commands: Vec<String>,
 }
 
 /// Writes `sweep.sbatch` and `collect.sbatch` into `dir` (absolute paths:
@@ -143,9 +151,39 @@ pub fn write_scripts(
         gq = sh(&g),
         dq = sh(&d),
     );
+    let problems = super::oc::problems(&dir, plan).len();
+    let oc = format!(
+        "#!/bin/bash\n\
+         # glider sweep oc: one array task per optimal-control problem of {d}/plan.toml ({problems}).\n\
+         # Needs a glider built with --features oc (IPOPT). A solved problem is a no-op; a failed\n\
+         # solve is recorded in oc/NAME.failed.json and its task fails.\n\
+         #SBATCH --job-name=glider-oc\n\
+         #SBATCH --array=0-{last}%{k}\n\
+         #SBATCH --cpus-per-task=1\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --time={t}\n\
+         {part}\
+         #SBATCH --requeue\n\
+         #SBATCH --open-mode=append\n\
+         #SBATCH --output={d}/logs/oc_%A_%a.out\n\
+         #SBATCH --error={d}/logs/oc_%A_%a.out\n\
+         set -euo pipefail\n\
+         GLIDER=${{GLIDER:-{gq}}}\n\
+         exec \"$GLIDER\" sweep oc --dir {dq} --index slurm\n",
+        last = problems.saturating_sub(1),
+        k = o.max_parallel,
+        t = o.time,
+        gq = sh(&g),
+        dq = sh(&d),
+    );
     let sweep_path = dir.join("sweep.sbatch");
     let collect_path = dir.join("collect.sbatch");
-    for (p, text) in [(&sweep_path, &sweep), (&collect_path, &collect)] {
+    let oc_path = dir.join("oc.sbatch");
+    for (p, text) in [
+        (&sweep_path, &sweep),
+        (&collect_path, &collect),
+        (&oc_path, &oc),
+    ] {
         write_atomic(p, text.as_bytes()).map_err(|e| SweepError::io(p, e))?;
     }
     let commands = vec![
@@ -158,9 +196,21 @@ pub fn write_scripts(
             sh(&collect_path.display().to_string())
         ),
     ];
+    let oc_commands = vec![
+        format!(
+            "ojid=$(sbatch --parsable --dependency=afterok:${{jid%%;*}} {})",
+            sh(&oc_path.display().to_string())
+        ),
+        format!(
+            "sbatch --dependency=afterany:${{ojid%%;*}} {}",
+            sh(&collect_path.display().to_string())
+        ),
+    ];
     Ok(Scripts {
         sweep: sweep_path,
         collect: collect_path,
+        oc: oc_path,
         commands,
+        oc_commands,
     })
 }
