@@ -6,8 +6,8 @@
 # SelectType=select/cons_tres with CR_CPU, one node = this host with its CPU
 # count), starts munged, slurmctld and slurmd by hand (no systemd), plans a
 # 2 x 2 sweep with a tiny config and budget (each cell trains for seconds),
-# submits it with the two scripts `glider sweep slurm` writes (the job array,
-# then collect with afterok), waits, checks that every cell finished and
+# submits it with the scripts `glider sweep slurm` writes (the job array,
+# the fallbacks with afterany, then collect with afterok), waits, checks that every cell finished and
 # that summary.json holds them all, and stops the daemons it started by
 # their PIDs (also on failure). Takes well under 3 minutes once `glider` is
 # built; fails loudly (non-zero exit, the daemons' and jobs' logs printed).
@@ -50,6 +50,7 @@ ok=0
 cleanup() {
   local rc=$?
   if [ -n "${jid:-}" ]; then scancel "$jid" 2>/dev/null || true; fi
+  if [ -n "${fjid:-}" ]; then scancel "$fjid" 2>/dev/null || true; fi
   if [ -n "${cjid:-}" ]; then scancel "$cjid" 2>/dev/null || true; fi
   # The daemons this script started, newest first, by their PIDs.
   for ((i = ${#pids[@]} - 1; i >= 0; i--)); do
@@ -142,28 +143,40 @@ printf 'hidden = [8, 8]\nbatch_size = 16\nwarmup_steps = 512\nmemory_size = 4096
 out=$("$G" sweep slurm --dir "$D" --time 00:05:00 --cpus-per-task 1 --max-parallel 2)
 echo "$out"
 submit=$(echo "$out" | grep '^jid=') || fail "glider sweep slurm printed no array submit command"
+fallback_cmd=$(echo "$out" | grep '^fjid=') || fail "glider sweep slurm printed no fallback submit command"
 collect_cmd=$(echo "$out" | grep '^sbatch --dependency=afterok:') \
   || fail "glider sweep slurm printed no afterok collect command"
 eval "$submit"
 [ -n "${jid:-}" ] || fail "sbatch gave no job id"
 jid=${jid%%;*}
+eval "$fallback_cmd"
+[ -n "${fjid:-}" ] || fail "the fallback job was not submitted"
+fjid=${fjid%%;*}
 cjid=$(eval "$collect_cmd" | awk '/Submitted batch job/ {print $4}')
 [ -n "$cjid" ] || fail "the collect job was not submitted"
-echo "slurm-local: array job $jid, collect job $cjid"
+echo "slurm-local: array job $jid, fallback job $fjid, collect job $cjid"
 
-for _ in $(seq 300); do
-  [ -z "$(squeue -h -j "$jid,$cjid" 2>/dev/null)" ] && break
-  # A failed array task leaves collect waiting for good: fail now.
+for _ in $(seq 400); do
+  [ -z "$(squeue -h -j "$jid,$fjid,$cjid" 2>/dev/null)" ] && break
+  # A failed fallback job leaves collect waiting for good: fail now.
   if squeue -h -j "$cjid" -o %r 2>/dev/null | grep -q DependencyNeverSatisfied; then
-    fail "an array task failed, so collect (afterok) never runs"
+    fail "the fallback job failed, so collect (afterok) never runs"
   fi
   sleep 0.5
 done
-[ -z "$(squeue -h -j "$jid,$cjid" 2>/dev/null)" ] || fail "jobs still queued after 150 s: $(squeue -h -j "$jid,$cjid")"
+[ -z "$(squeue -h -j "$jid,$fjid,$cjid" 2>/dev/null)" ] || fail "jobs still queued after 200 s: $(squeue -h -j "$jid,$fjid,$cjid")"
 
-# Every array task and collect left its log; every cell finished; the summary holds them.
+# Every array task, the fallbacks and collect left their logs; every cell
+# finished; the tiny trainings miss the tolerance, so each cell's one
+# applicable fallback (another seed: no cell is solved to start from) ran
+# and is recorded; the summary holds them.
 for i in 0 1 2 3; do
   [ -f "$D/logs/sweep_${jid}_$i.out" ] || fail "no log of array task $i"
+done
+[ -f "$D/logs/fallback_$fjid.out" ] || fail "no log of the fallback job"
+grep -q "fallbacks: 4 trainings" "$D/logs/fallback_$fjid.out" || fail "the fallback job did not train 4 fallbacks"
+for c in "$D"/cells/*/; do
+  grep -q '"kind": "seed"' "$c/attempts.json" 2>/dev/null || fail "cell $(basename "$c") recorded no seed fallback"
 done
 [ -f "$D/summary.json" ] || fail "collect wrote no summary.json (did a cell fail? afterok)"
 for c in "$D"/cells/*/; do
@@ -178,4 +191,4 @@ grep -q '"finished": 4,' "$D/summary.json" || fail "summary.json: finished is no
 # A second run of a finished cell is a no-op.
 SLURM_ARRAY_TASK_ID=2 "$G" sweep cell --dir "$D" | grep -q "already finished" || fail "a finished cell ran again"
 ok=1
-echo "slurm-local: OK: 4 cells trained as a Slurm job array, collected with afterok ($((SECONDS - start_s)) s)"
+echo "slurm-local: OK: 4 cells trained as a Slurm job array, their fallbacks after it, collected with afterok ($((SECONDS - start_s)) s)"

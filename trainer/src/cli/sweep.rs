@@ -143,6 +143,11 @@ struct RunArgs {
     /// Also retry cells whose training failed in an earlier run.
     #[arg(long)]
     retry_failed: bool,
+    /// Do not train the cells outside the tolerance again (the fallbacks:
+    /// the other objective's policy, a continuation from the nearest solved
+    /// cell, another seed; docs/sweep.md).
+    #[arg(long)]
+    no_fallbacks: bool,
 }
 
 #[derive(Debug, Args)]
@@ -162,6 +167,10 @@ struct SlurmArgs {
     /// At most this many tasks at once [default: all cells].
     #[arg(long)]
     max_parallel: Option<usize>,
+    /// Time limit of the fallback job (every fallback training, one after
+    /// another).
+    #[arg(long, default_value = "1-00:00:00")]
+    fallback_time: String,
 }
 
 #[derive(Debug, Args)]
@@ -347,6 +356,7 @@ fn run(a: RunArgs) -> Result<()> {
         jobs: a.jobs,
         cores: a.cores.unwrap_or_else(cores),
         retry_failed: a.retry_failed,
+        fallbacks: !a.no_fallbacks,
     };
     let r = run_all(&a.dir, &plan, &exe()?, o)?;
     let mut out = std::io::stdout();
@@ -360,6 +370,25 @@ fn run(a: RunArgs) -> Result<()> {
     )?;
     for f in &r.skipped_failed {
         writeln!(out, "skipped (failed before; --retry-failed to retry): {f}")?;
+    }
+    if let Some(f) = &r.fallbacks {
+        writeln!(
+            out,
+            "fallbacks: {} trainings, {} cells solved by them{}; {} cells outside the tolerance{}",
+            f.trainings,
+            f.solved.len(),
+            if f.solved.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", f.solved.join(", "))
+            },
+            f.unsolved.len(),
+            if f.unsolved.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", f.unsolved.join(", "))
+            }
+        )?;
     }
     if !r.failed.is_empty() {
         bail!("{} cells failed: {}", r.failed.len(), r.failed.join("; "));
@@ -449,13 +478,15 @@ fn slurm(a: SlurmArgs) -> Result<()> {
         time: a.time,
         cpus_per_task: a.cpus_per_task,
         max_parallel: a.max_parallel.unwrap_or(plan.cells.len()),
+        fallback_time: a.fallback_time,
     };
     let s = write_scripts(&a.dir, &plan, &exe()?, &o)?;
     let mut out = std::io::stdout();
     writeln!(
         out,
-        "wrote {} and {}; submit with:",
+        "wrote {}, {} and {}; submit with:",
         s.sweep.display(),
+        s.fallback.display(),
         s.collect.display()
     )?;
     for c in &s.commands {

@@ -205,7 +205,16 @@ pub fn run_cell(
     threads: usize,
     exe: &Path,
 ) -> Result<Ran, SweepError> {
-    let cell = plan.cell(index)?;
+    run_as(dir, plan.cell(index)?, threads, exe)
+}
+
+/// [`run_cell`] of any `cell` (a plan's, or a fallback attempt's: its own
+/// run directory, policy and arguments; [`super::fallback`]).
+///
+/// # Errors
+/// As [`run_cell`].
+pub fn run_as(dir: &Path, cell: &Cell, threads: usize, exe: &Path) -> Result<Ran, SweepError> {
+    let index = cell.index;
     if threads == 0 {
         return Err(SweepError::Invalid("threads must be at least 1".into()));
     }

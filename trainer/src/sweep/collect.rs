@@ -3,6 +3,7 @@
 //! its flight pattern, and writes `DIR/summary.{md,json}`, `DIR/phase.svg`
 //! and one flight figure per cell (`cells/NAME/flight.{csv,svg}`).
 use super::cell::{state, CellState};
+use super::fallback::{chosen_policy, Attempts};
 use super::oc::{at_t_name, free_name, oc_state, read_result, OcResult, OcState};
 use super::pattern::{classify, Pattern, Verdict};
 use super::plan::{Objective, Plan};
@@ -96,6 +97,14 @@ pub struct CellSummary {
     pub rl_over_oc: Option<f64>,
     /// Energy cells: E / E_oc at the policy's own T.
     pub rl_over_oc_at_t: Option<f64>,
+    /// Whose policy the figures are of: `plan` (the cell's own training) or
+    /// the name of the fallback attempt that reached the tolerance
+    /// (`glider sweep run`'s fallbacks, `attempts.json`).
+    pub result: Option<String>,
+    /// The cell's fallback trainings, in order.
+    pub attempts: Vec<super::fallback::Attempt>,
+    /// Wall-clock seconds of the cell's own training and all its attempts.
+    pub wall_s_total: Option<f64>,
 }
 
 /// The whole summary (`summary.json`).
@@ -240,10 +249,26 @@ pub fn collect(dir: &Path, plan: &Plan, opts: CollectOptions) -> Summary {
             oc_error: None,
             rl_over_oc: None,
             rl_over_oc_at_t: None,
+            result: None,
+            attempts: Vec::new(),
+            wall_s_total: None,
         };
         match st {
             CellState::Finished => {
-                if let Err(e) = fly_cell(dir, &mut s, &c.policy, opts) {
+                let rec = Attempts::load(dir, c);
+                let policy = chosen_policy(dir, c).unwrap_or_else(|| c.policy.clone());
+                s.result = Some(if policy == c.policy {
+                    "plan".into()
+                } else {
+                    rec.attempts
+                        .iter()
+                        .find(|a| a.policy == policy)
+                        .map_or_else(|| policy.clone(), |a| a.name.clone())
+                });
+                let own_wall = policy_json(&dir.join(&c.policy)).and_then(|j| j["wall_s"].as_f64());
+                s.wall_s_total = own_wall.map(|w| w + rec.wall_s());
+                s.attempts = rec.attempts;
+                if let Err(e) = fly_cell(dir, &mut s, &policy, opts) {
                     s.status = "failed".into();
                     s.error = Some(format!("cannot fly the policy: {e}"));
                     failed.push(c.name.clone());
@@ -332,8 +357,8 @@ pub fn markdown(s: &Summary) -> String {
          at T: the cheapest landing no later than the policy's.\n",
         s.oc_valid, s.planned
     );
-    m += "\n| # | objective | β | ρ* | I | seed | status | within | x_T | θ_T | T | E | pattern | held-out within | steps | wall s | OC | RL/OC | OC E at T | RL/OC at T |\n";
-    m += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    m += "\n| # | objective | β | ρ* | I | seed | status | within | x_T | θ_T | T | E | pattern | held-out within | steps | wall s | result (attempts) | wall s, all attempts | OC | RL/OC | OC E at T | RL/OC at T |\n";
+    m += "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for c in &s.cells {
         let oc = |o: &Option<OcResult>, time: bool| match o {
             Some(r) if r.valid() => format!("{:.4}", if time { r.t } else { r.e }),
@@ -342,7 +367,7 @@ pub fn markdown(s: &Summary) -> String {
         };
         let time = c.objective == Objective::Time;
         m += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             c.index,
             c.objective.name(),
             c.beta,
@@ -367,6 +392,11 @@ pub fn markdown(s: &Summary) -> String {
             )),
             c.env_steps.map_or("–".into(), |v| v.to_string()),
             opt(c.wall_s, 0),
+            c.result.as_ref().map_or("–".into(), |r| format!(
+                "{r} ({})",
+                c.attempts.len()
+            )),
+            opt(c.wall_s_total, 0),
             match (&c.oc, &c.oc_error) {
                 (None, Some(e)) => format!("failed ({})", e.replace('|', "/")),
                 _ => oc(&c.oc, time),

@@ -12,6 +12,7 @@
 
 pub mod cell;
 pub mod collect;
+pub mod fallback;
 pub mod oc;
 pub mod oc_map;
 pub mod pattern;

@@ -2,7 +2,9 @@
 //! each with cores / J threads, with one progress line per running cell and
 //! an overall bar. Killed, the trainings die with it (see
 //! [`super::cell::run_cell`]); run again, it resumes each started cell from
-//! its checkpoint and skips the finished ones.
+//! its checkpoint and skips the finished ones. Then (unless
+//! `--no-fallbacks`) the cells whose policy misses the tolerance are trained
+//! again by the built-in fallbacks ([`super::fallback`]).
 use super::cell::{progress, run_cell, state, CellState, Ran};
 use super::plan::Plan;
 use super::SweepError;
@@ -24,6 +26,8 @@ pub struct RunReport {
     pub failed: Vec<String>,
     /// Failed cells skipped (failed in an earlier run).
     pub skipped_failed: Vec<String>,
+    /// What the fallbacks did (`None`: not run).
+    pub fallbacks: Option<super::fallback::FallbackReport>,
 }
 
 /// Options of a local run.
@@ -35,6 +39,9 @@ pub struct RunOptions {
     pub cores: usize,
     /// Also retry cells that failed in an earlier run.
     pub retry_failed: bool,
+    /// Then run the fallbacks of the cells outside the tolerance
+    /// ([`super::fallback`]), one training at a time on all the cores.
+    pub fallbacks: bool,
 }
 
 /// Threads per cell: `cores / jobs`, at least 1 (unless the plan pins them).
@@ -179,6 +186,23 @@ pub fn run_all(
             }
             Err(e) => return Err(e),
         }
+    }
+    if o.fallbacks {
+        let threads = plan.budget.threads.unwrap_or(o.cores.max(1));
+        let f = super::fallback::run_fallbacks(dir, plan, exe, threads, &mut |c, a| {
+            eprintln!(
+                "sweep: cell {} {} outside the tolerance: fallback {} (rho* {}, seed {}{})",
+                c.index,
+                c.name,
+                a.name,
+                a.rho,
+                a.seed,
+                a.init_policy
+                    .as_ref()
+                    .map_or(String::new(), |p| format!(", from {p}"))
+            );
+        })?;
+        report.fallbacks = Some(f);
     }
     Ok(report)
 }

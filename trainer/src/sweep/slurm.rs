@@ -1,8 +1,11 @@
 //! `glider sweep slurm`: the plan as a Slurm job array. `DIR/sweep.sbatch`
 //! runs cell `$SLURM_ARRAY_TASK_ID` with `glider sweep cell` (requeue-safe:
 //! a cell resumes from its checkpoint, a finished cell is a no-op);
-//! `DIR/collect.sbatch` runs `glider sweep collect` once the whole array has
-//! succeeded (submitted with `--dependency=afterok:ARRAY_JOB_ID`). Logs go
+//! `DIR/fallback.sbatch` then runs the fallbacks of the cells outside the
+//! tolerance (`glider sweep run`, one task: a fallback may start from
+//! another cell's result; submitted with `--dependency=afterany:ARRAY_JOB_ID`);
+//! `DIR/collect.sbatch` runs `glider sweep collect` once that has succeeded
+//! (`--dependency=afterok:FALLBACK_JOB_ID`). Logs go
 //! to `DIR/logs/` as `%A_%a` (array job, task). `DIR/oc.sbatch` solves the
 //! optimal-control problems (`glider sweep oc --index slurm`, one array
 //! task per problem, after the training array; a glider built with
@@ -23,6 +26,8 @@ pub struct SlurmOptions {
     pub cpus_per_task: usize,
     /// At most this many tasks at once (`%K`).
     pub max_parallel: usize,
+    /// `--time` of the fallback job (all the fallbacks, one after another).
+    pub fallback_time: String,
 }
 
 /// Checks a Slurm time limit `[D-]HH:MM:SS`.
@@ -57,6 +62,8 @@ pub struct Scripts {
     pub sweep: PathBuf,
     /// `DIR/collect.sbatch`.
     pub collect: PathBuf,
+    /// `DIR/fallback.sbatch`.
+    pub fallback: PathBuf,
     /// `DIR/oc.sbatch`.
     pub oc: PathBuf,
     /// The shell commands that submit the array and then collect.
@@ -66,7 +73,8 @@ pub struct Scripts {
     pub oc_commands: Vec<String>,
 }
 
-/// Writes `sweep.sbatch` and `collect.sbatch` into `dir` (absolute paths:
+/// Writes `sweep.sbatch`, `fallback.sbatch`, `collect.sbatch` and
+/// `oc.sbatch` into `dir` (absolute paths:
 /// the cluster's nodes must see `dir` and `exe` at the same paths) and
 /// creates `dir/logs/`.
 ///
@@ -81,6 +89,12 @@ pub fn write_scripts(
     let bad = |m: String| Err(SweepError::Invalid(m));
     if !valid_time(&o.time) {
         return bad(format!("--time {:?} is not [D-]HH:MM:SS", o.time));
+    }
+    if !valid_time(&o.fallback_time) {
+        return bad(format!(
+            "--fallback-time {:?} is not [D-]HH:MM:SS",
+            o.fallback_time
+        ));
     }
     if o.cpus_per_task == 0 {
         return bad("--cpus-per-task must be at least 1".into());
@@ -151,6 +165,29 @@ pub fn write_scripts(
         gq = sh(&g),
         dq = sh(&d),
     );
+    let fallback = format!(
+        "#!/bin/bash\n\
+         # glider sweep: after the array, the fallbacks of the cells of {d}/plan.toml outside the\n\
+         # tolerance (other objective's policy, continuation, another seed), one training at a time;\n\
+         # it also trains any cell the array left unfinished. Resumable.\n\
+         # Submit with: sbatch --dependency=afterany:ARRAY_JOB_ID {d}/fallback.sbatch\n\
+         #SBATCH --job-name=glider-fallback\n\
+         #SBATCH --cpus-per-task={c}\n\
+         #SBATCH --ntasks=1\n\
+         #SBATCH --time={t}\n\
+         {part}\
+         #SBATCH --requeue\n\
+         #SBATCH --open-mode=append\n\
+         #SBATCH --output={d}/logs/fallback_%j.out\n\
+         #SBATCH --error={d}/logs/fallback_%j.out\n\
+         set -euo pipefail\n\
+         GLIDER=${{GLIDER:-{gq}}}\n\
+         exec \"$GLIDER\" sweep run --dir {dq} --jobs 1 --cores \"${{SLURM_CPUS_PER_TASK:-{c}}}\"\n",
+        c = o.cpus_per_task,
+        t = o.fallback_time,
+        gq = sh(&g),
+        dq = sh(&d),
+    );
     let problems = super::oc::problems(&dir, plan).len();
     let oc = format!(
         "#!/bin/bash\n\
@@ -179,9 +216,11 @@ pub fn write_scripts(
     let sweep_path = dir.join("sweep.sbatch");
     let collect_path = dir.join("collect.sbatch");
     let oc_path = dir.join("oc.sbatch");
+    let fallback_path = dir.join("fallback.sbatch");
     for (p, text) in [
         (&sweep_path, &sweep),
         (&collect_path, &collect),
+        (&fallback_path, &fallback),
         (&oc_path, &oc),
     ] {
         write_atomic(p, text.as_bytes()).map_err(|e| SweepError::io(p, e))?;
@@ -192,13 +231,17 @@ pub fn write_scripts(
             sh(&sweep_path.display().to_string())
         ),
         format!(
-            "sbatch --dependency=afterok:${{jid%%;*}} {}",
+            "fjid=$(sbatch --parsable --dependency=afterany:${{jid%%;*}} {})",
+            sh(&fallback_path.display().to_string())
+        ),
+        format!(
+            "sbatch --dependency=afterok:${{fjid%%;*}} {}",
             sh(&collect_path.display().to_string())
         ),
     ];
     let oc_commands = vec![
         format!(
-            "ojid=$(sbatch --parsable --dependency=afterok:${{jid%%;*}} {})",
+            "ojid=$(sbatch --parsable --dependency=afterok:${{fjid%%;*}} {})",
             sh(&oc_path.display().to_string())
         ),
         format!(
@@ -209,6 +252,7 @@ pub fn write_scripts(
     Ok(Scripts {
         sweep: sweep_path,
         collect: collect_path,
+        fallback: fallback_path,
         oc: oc_path,
         commands,
         oc_commands,
