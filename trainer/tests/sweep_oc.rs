@@ -186,3 +186,17 @@ fn collect_sets_each_cell_beside_its_optimum_or_says_why_not() {
         "ratio label"
     );
 }
+
+/// Without the `oc` feature, `sweep oc` says how to get it, once, and
+/// solves (and records) nothing.
+#[cfg(not(feature = "oc"))]
+#[test]
+fn without_the_solver_sweep_oc_says_how_to_build_it() {
+    let dir = two_cell_plan("no-oc", true);
+    let o = glider(&["sweep", "oc", "--dir", &s(&dir)]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("--features oc"), "{err}");
+    assert!(!dir.join("oc").exists(), "nothing written");
+}

@@ -443,6 +443,22 @@ fn oc_cmd(a: OcArgs) -> Result<()> {
         }
         return Ok(());
     }
+    if let Some(k) = index {
+        let n = problems(&a.dir, &plan).len();
+        if k >= n {
+            bail!(
+                "problem index {k} is out of range: the plan has {n} problems (0 … {})",
+                n.saturating_sub(1)
+            );
+        }
+    }
+    if !cfg!(feature = "oc") {
+        bail!(
+            "this glider was built without optimal control, which `sweep oc` runs: rebuild with \
+             `cargo build --release -p trainer --features oc` (needs IPOPT: apt-get install \
+             coinor-libipopt-dev)"
+        );
+    }
     let o = OcOptions {
         max_iter: a.max_iter,
         substeps: a.substeps,
