@@ -15,11 +15,15 @@ run() {
   echo "glider $*" > "$dir/command.txt"
   local t0 t1
   t0=$(date +%s.%N)
-  "$g" "$@" 2> "$dir/progress.txt" | tee "$dir/stdout.txt"
+  "$g" --force "$@" 2> "$dir/progress.txt" | tee "$dir/stdout.txt"
   t1=$(date +%s.%N)
   echo "wall $(echo "$t1 - $t0" | bc) s" >> "$dir/stdout.txt"
 }
-[ "${1:-}" = bounded ] || run results/oc/time oc --objective time --compare results/oc/policies/time-b0.1-r200.policy --out results/oc/time
+# The time optimum from the flight of the uwb-trained time policy (the best
+# of the guesses tried: 114.847; the flights of results/oc/policies/'s time
+# policy and of the sweep's cell 015 give 114.992 and 115.419 at the same
+# N = 9, results/oc/README.md).
+[ "${1:-}" = bounded ] || run results/oc/time oc --objective time --turns 9 --guess results/estimation/trained-uwb/time-uwb.policy --compare results/oc/policies/time-b0.1-r200.policy --out results/oc/time
 [ "${1:-}" = bounded ] || run results/oc/energy oc --objective energy --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy
 # The bounded runs fix N = 11 (N = 10 is worse at T ≤ 131, and the T-free
 # optimum's 13 turns do not fit: see results/oc/README.md).
@@ -27,7 +31,7 @@ run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --com
 run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
 robust() {
   echo "glider oc --robustness --compare $2 --out $1" > "$1/robustness-command.txt"
-  "$g" oc --robustness --compare "$2" --out "$1" > "$1/robustness.txt"
+  "$g" --force oc --robustness --compare "$2" --out "$1" > "$1/robustness.txt"
 }
 [ "${1:-}" = bounded ] || robust results/oc/time results/oc/policies/time-b0.1-r200.policy
 [ "${1:-}" = bounded ] || robust results/oc/energy results/oc/policies/energy-b0.1-r200.policy

@@ -217,7 +217,7 @@ fn sweep_oc_solves_a_small_grid_and_collect_reads_it() {
     let time = &cells[0];
     assert_eq!(time["oc"]["status"], "Solve_Succeeded", "{time}");
     let t_oc = time["oc"]["T"].as_f64().unwrap();
-    // The coarse grid's optimum is near the fine one's (114.99).
+    // The coarse grid's optimum is near the fine one's (114.85).
     assert!((113.0..117.0).contains(&t_oc), "{time}");
     assert!(time["rl_over_oc"].as_f64().unwrap() > 0.98, "{time}");
     let energy = &cells[1];
