@@ -276,6 +276,64 @@ mod tests {
         assert!(worst > 0.0 && worst < 1.0, "largest feature error {worst}");
     }
 
+    /// With γ = 1 the return of a training flight is the paper's objective
+    /// up to a constant: Σ r = (|x_G − x_0| − |x_G − x_T|) − cost + landing
+    /// bonus (+ the precision bonus, paid on the landing state only). The
+    /// progress term is the potential difference Φ(s') − Φ(s), Φ = −|x_G −
+    /// x|, so it telescopes whatever the flight; the precision bonus only
+    /// ranks landings. Checked on flights of both objectives, constant and
+    /// varying torques.
+    #[test]
+    fn the_undiscounted_return_is_the_papers_cost_plus_a_baseline() {
+        for objective in [Objective::Time, Objective::Energy] {
+            for (seed, action) in [(3u64, 0.0f32), (5, 0.4), (9, -0.3)] {
+                for kp in [None, Some(50.0)] {
+                    let cfg = racer::Config {
+                        shared: crate::common::Shared {
+                            objective,
+                            substeps: 10,
+                            precision_weight: kp,
+                            ..crate::common::Shared::default()
+                        },
+                        ..racer::Config::default()
+                    };
+                    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+                    let mut f = TrainingFlight::start(&cfg, 0, &mut rng).unwrap();
+                    let x0 = f.ep.state().x;
+                    let (mut ret, mut k) = (0.0, 0u32);
+                    let outcome = loop {
+                        // A varying torque: the identity holds for any flight.
+                        let a = action + 0.2 * ((k as f32) * 0.37).sin();
+                        let st = f.step(a).unwrap();
+                        ret += st.reward;
+                        k += 1;
+                        if let Some(o) = st.outcome {
+                            break o;
+                        }
+                    };
+                    let task = *f.ep.task();
+                    let s = *f.ep.state();
+                    let cost = match objective {
+                        Objective::Time => f.ep.time(),
+                        Objective::Energy => f.ep.energy(),
+                    };
+                    let mut want = (task.x_goal - x0).abs() - (task.x_goal - s.x).abs() - cost;
+                    if outcome == Outcome::Landed {
+                        want += task.landing_bonus(&s);
+                        if let Some(p) = &f.precision {
+                            want += precision_bonus(p, &task, &s);
+                        }
+                    }
+                    assert!(
+                        (ret - want).abs() < 1e-9 * (1.0 + want.abs()),
+                        "{objective:?} seed {seed} action {action} kp {kp:?}: {ret} vs {want}"
+                    );
+                    assert_eq!(ret, f.ret);
+                }
+            }
+        }
+    }
+
     #[test]
     fn terminal_weight_sets_the_training_tasks_landing_bonus() {
         let perch = State {
