@@ -200,3 +200,39 @@ fn without_the_solver_sweep_oc_says_how_to_build_it() {
     assert!(err.contains("--features oc"), "{err}");
     assert!(!dir.join("oc").exists(), "nothing written");
 }
+
+/// A results directory keeps its larger flights as `flight.csv.gz`
+/// (scripts/lean-results.sh): collect then writes the compressed flight,
+/// the same rows, and no plain copy beside it.
+#[test]
+fn collect_keeps_a_compressed_flight_compressed() {
+    use std::io::Read;
+    let dir = two_cell_plan("gz", true);
+    let d = s(&dir);
+    ok(&["sweep", "collect", "--dir", &d, "--held-out-flights", "0"]);
+    let cell = dir.join("cells/000-time-b0.1-r200-s1");
+    let plain = std::fs::read(cell.join("flight.csv")).unwrap();
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    std::io::Write::write_all(&mut enc, &plain).unwrap();
+    std::fs::write(cell.join("flight.csv.gz"), enc.finish().unwrap()).unwrap();
+    std::fs::remove_file(cell.join("flight.csv")).unwrap();
+    ok(&[
+        "sweep",
+        "collect",
+        "--dir",
+        &d,
+        "--held-out-flights",
+        "0",
+        "--force",
+    ]);
+    assert!(
+        !cell.join("flight.csv").exists(),
+        "a plain copy beside the .gz"
+    );
+    let mut text = Vec::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(cell.join("flight.csv.gz")).unwrap())
+        .read_to_end(&mut text)
+        .unwrap();
+    assert_eq!(text, plain);
+    assert!(cell.join("flight.svg").is_file());
+}

@@ -192,6 +192,13 @@ pub fn simulate_from<R: Real>(
 /// # Errors
 /// The file may not or cannot be written.
 pub fn write_csv(path: &Path, header: &str, rows: &[Vec<f64>]) -> Result<(), SimulateError> {
+    crate::fsio::write_output(path, csv_text(header, rows).as_bytes())?;
+    Ok(())
+}
+
+/// The text [`write_csv`] writes: `header`, then one line per row, each
+/// value in Rust's shortest round-trip form.
+pub fn csv_text(header: &str, rows: &[Vec<f64>]) -> String {
     let mut text = String::with_capacity(64 * (rows.len() + 1));
     text.push_str(header);
     text.push('\n');
@@ -204,8 +211,7 @@ pub fn write_csv(path: &Path, header: &str, rows: &[Vec<f64>]) -> Result<(), Sim
         }
         text.push('\n');
     }
-    crate::fsio::write_output(path, text.as_bytes())?;
-    Ok(())
+    text
 }
 
 /// The one-line summary printed after a flight.

@@ -140,6 +140,17 @@ fn policy_json(path: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&text).ok()
 }
 
+/// The flight's rows as `write_csv` writes them, gzip-compressed (no name,
+/// no time stamp: the same bytes for the same flight), to `path`.
+fn write_csv_gz(path: &Path, header: &str, rows: &[Vec<f64>]) -> Result<(), String> {
+    use std::io::Write as _;
+    let text = crate::flight::simulate::csv_text(header, rows);
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    enc.write_all(text.as_bytes()).map_err(|e| e.to_string())?;
+    let bytes = enc.finish().map_err(|e| e.to_string())?;
+    crate::fsio::write_output(path, &bytes).map_err(|e| e.to_string())
+}
+
 fn fly_cell(
     dir: &Path,
     s: &mut CellSummary,
@@ -152,12 +163,16 @@ fn fly_cell(
     let v = classify(&f.rows);
     let run = path.parent().unwrap_or(dir);
     let csv = run.join("flight.csv");
-    crate::flight::simulate::write_csv(
-        &csv,
-        crate::plot::flight::COLUMNS.join(",").as_str(),
-        &f.rows,
-    )
-    .map_err(|e| e.to_string())?;
+    let header = crate::plot::flight::COLUMNS.join(",");
+    let gz = run.join("flight.csv.gz");
+    if gz.is_file() && !csv.exists() {
+        // A results directory keeps its larger flights compressed
+        // (scripts/lean-results.sh): write the compressed twin, not a
+        // plain copy beside it (the figure reads either).
+        write_csv_gz(&gz, &header, &f.rows)?;
+    } else {
+        crate::flight::simulate::write_csv(&csv, &header, &f.rows).map_err(|e| e.to_string())?;
+    }
     let title = format!(
         "{} (beta {}, rho* {}): {} x_T {:.3}, theta_T {:.2}°, T {:.2}, E {:.3}, {}",
         s.objective.name(),
