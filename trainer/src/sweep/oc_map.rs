@@ -3,7 +3,8 @@
 //! T / T_oc of the time cells, E / E_oc with T free and E / E_oc no later
 //! than the policy's own T of the energy cells; each cell a square coloured
 //! by the ratio (log scale from 1, white, to 10 and beyond, dark) with the
-//! ratio written in it, "–" where the policy or a valid optimum is missing.
+//! ratio written in it, "–" where the policy or a valid optimum is missing
+//! ("failed" where the cell's solve failed).
 use super::collect::{CellSummary, Summary};
 use super::plan::Objective;
 use crate::plot::render::{msg, render, Figure};
@@ -54,6 +55,7 @@ impl RatioMap<'_> {
         title: &str,
         objective: Objective,
         pick: Pick,
+        own_problem: bool,
     ) -> Result<(), String> {
         let cells: Vec<&CellSummary> = self
             .s
@@ -106,7 +108,9 @@ impl RatioMap<'_> {
                 fill.filled(),
             )))
             .map_err(msg)?;
-            let text = r.map_or("–".into(), |r| {
+            // A failed solve of the panel's own problem says so.
+            let failed = r.is_none() && own_problem && c.oc_error.is_some();
+            let text = r.map_or(if failed { "failed" } else { "–" }.into(), |r| {
                 if r < 10.0 {
                     format!("{r:.3}")
                 } else {
@@ -137,7 +141,7 @@ impl Figure for RatioMap<'_> {
         let (top, body) = root.split_vertically(40);
         top.draw(&Text::new(
             format!(
-                "policy / optimal control of the same problem ({} of {} cells with a valid optimum); 1 = optimal, grey: no ratio",
+                "policy / optimal control of the same problem ({} of {} cells with a valid optimum); 1 = optimal, grey: no ratio yet",
                 self.s.oc_valid, self.s.planned
             ),
             (20, 12),
@@ -145,20 +149,26 @@ impl Figure for RatioMap<'_> {
         ))
         .map_err(msg)?;
         let panels = body.split_evenly((1, 3));
-        self.panel(&panels[0], "(a) time: T / T_oc", Objective::Time, |c| {
-            c.rl_over_oc
-        })?;
+        self.panel(
+            &panels[0],
+            "(a) time: T / T_oc",
+            Objective::Time,
+            |c| c.rl_over_oc,
+            true,
+        )?;
         self.panel(
             &panels[1],
             "(b) energy: E / E_oc, T free",
             Objective::Energy,
             |c| c.rl_over_oc,
+            true,
         )?;
         self.panel(
             &panels[2],
             "(c) energy: E / E_oc, T <= the policy's T",
             Objective::Energy,
             |c| c.rl_over_oc_at_t,
+            false,
         )?;
         Ok(())
     }
