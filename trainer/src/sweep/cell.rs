@@ -158,6 +158,22 @@ pub enum Ran {
     Resumed,
 }
 
+/// Opens (creating) the lock file `path` and takes its lock: `None` if
+/// another process holds it.
+///
+/// # Errors
+/// I/O.
+pub(super) fn take_lock(path: &Path) -> Result<Option<File>, SweepError> {
+    let lock = OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .map_err(|e| SweepError::io(path, e))?;
+    let held = crate::fsio::try_lock(&lock).map_err(|e| SweepError::io(path, e))?;
+    Ok(held.then_some(lock))
+}
+
 /// Sets up the spawned training: it dies with this thread (so a killed
 /// runner leaves no training behind) and inherits the lock file (so the
 /// lock lasts until the training has gone too).
@@ -225,18 +241,11 @@ pub fn run_as(dir: &Path, cell: &Cell, threads: usize, exe: &Path) -> Result<Ran
     };
     let run: PathBuf = dir.join(&cell.run_dir);
     std::fs::create_dir_all(&run).map_err(|e| SweepError::io(&run, e))?;
-    let lock_path = run.join(LOCK_FILE);
-    let lock = OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(|e| SweepError::io(&lock_path, e))?;
-    if !crate::fsio::try_lock(&lock).map_err(|e| SweepError::io(&lock_path, e))? {
+    let Some(lock) = take_lock(&run.join(LOCK_FILE))? else {
         return Err(cerr(
             "is being run by another process (its .lock is held)".into(),
         ));
-    }
+    };
     if state(dir, cell) == CellState::Finished {
         return Ok(Ran::AlreadyFinished);
     }

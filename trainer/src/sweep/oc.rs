@@ -22,7 +22,7 @@
 //! replaces a better earlier one in its directory. The sweep talks to
 //! `glider oc` through its command line only, as it does to `glider train`.
 
-use super::cell::{last_error, state, CellState};
+use super::cell::{last_error, state, take_lock, CellState};
 use super::plan::{Objective, Plan};
 use super::SweepError;
 use crate::fsio::{read_text, MAX_CONFIG_BYTES};
@@ -316,18 +316,12 @@ fn solve_one(
     o: &OcOptions,
 ) -> Result<Result<(), String>, SweepError> {
     let root = dir.join(OC_DIR);
-    let lock_path = root.join(format!("{}.lock", p.name));
-    let lock = OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&lock_path)
-        .map_err(|e| SweepError::io(&lock_path, e))?;
-    if !crate::fsio::try_lock(&lock).map_err(|e| SweepError::io(&lock_path, e))? {
+    // Held until the solve has ended.
+    let Some(_lock) = take_lock(&root.join(format!("{}.lock", p.name)))? else {
         return Ok(Err(
             "is being solved by another process (its .lock is held)".into(),
         ));
-    }
+    };
     let failed: PathBuf = root.join(format!("{}{FAILED_SUFFIX}", p.name));
     if failed.exists() {
         std::fs::remove_file(&failed).map_err(|e| SweepError::io(&failed, e))?;

@@ -6,6 +6,7 @@
 //! ratio written in it, "–" where the policy or a valid optimum is missing
 //! ("failed" where the cell's solve failed).
 use super::collect::{CellSummary, Summary};
+use super::phase::{grid, tick};
 use super::plan::Objective;
 use crate::plot::render::{msg, render, Figure};
 use crate::plot::PlotError;
@@ -23,20 +24,6 @@ pub fn oc_ratio_svg(s: &Summary, out: &Path) -> Result<(), PlotError> {
 
 struct RatioMap<'a> {
     s: &'a Summary,
-}
-
-/// The distinct values of `f` over the cells, ascending.
-fn axis(cells: &[CellSummary], f: impl Fn(&CellSummary) -> f64) -> Vec<f64> {
-    let mut v: Vec<f64> = cells.iter().map(f).collect();
-    v.sort_by(f64::total_cmp);
-    v.dedup();
-    v
-}
-
-/// A tick label: at most 4 decimals, no trailing zeros.
-fn tick(v: f64) -> String {
-    let s = format!("{v:.4}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// The colour of a ratio r ≥ 1: white at 1 to dark red at 10 (log).
@@ -63,8 +50,9 @@ impl RatioMap<'_> {
             .iter()
             .filter(|c| c.objective == objective)
             .collect();
-        let rhos = axis(&self.s.cells, |c| c.rho);
-        let betas = axis(&self.s.cells, |c| c.beta);
+        let all: Vec<&CellSummary> = self.s.cells.iter().collect();
+        let rhos = grid(&all, |c| c.rho);
+        let betas = grid(&all, |c| c.beta);
         let (nx, ny) = (rhos.len().max(1), betas.len().max(1));
         let mut ch = ChartBuilder::on(area)
             .caption(title, ("sans-serif", 17))
@@ -78,7 +66,7 @@ impl RatioMap<'_> {
         let label = |vals: &[f64], v: f64| -> String {
             let i = v.round();
             if (v - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < vals.len() {
-                tick(vals[i as usize])
+                tick(&vals[i as usize])
             } else {
                 String::new()
             }

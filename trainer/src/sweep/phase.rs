@@ -47,7 +47,7 @@ struct PhaseFigure<'a> {
 }
 
 /// A tick label: at most 4 decimals, no trailing zeros.
-fn tick(v: &f64) -> String {
+pub(super) fn tick(v: &f64) -> String {
     let s = format!("{v:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     s.to_string()
@@ -55,7 +55,7 @@ fn tick(v: &f64) -> String {
 
 /// The distinct values of `f` over `cells`, ascending: the sweep's grid on
 /// one axis, where the figure puts its grid lines and labels.
-fn grid(cells: &[&CellSummary], f: impl Fn(&CellSummary) -> f64) -> Vec<f64> {
+pub(super) fn grid(cells: &[&CellSummary], f: impl Fn(&CellSummary) -> f64) -> Vec<f64> {
     let mut v: Vec<f64> = cells.iter().map(|c| f(c)).filter(|x| *x > 0.0).collect();
     v.sort_by(f64::total_cmp);
     v.dedup();
