@@ -4,7 +4,7 @@
 #![cfg(feature = "oc")]
 
 mod common;
-use common::glider;
+use common::{glider, stand_in_policies};
 use glider_core::{advance, height_above_ground, Params, State};
 use std::path::PathBuf;
 
@@ -173,7 +173,6 @@ fn bad_input_gives_one_error_line_and_exit_2() {
 fn sweep_oc_solves_a_small_grid_and_collect_reads_it() {
     let dir = tmp("sweep-oc");
     let d = dir.display().to_string();
-    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let ok = |args: &[&str]| {
         let o = glider(args);
         assert!(
@@ -186,20 +185,13 @@ fn sweep_oc_solves_a_small_grid_and_collect_reads_it() {
     ok(&[
         "sweep", "plan", "--dir", &d, "--rho", "200", "--beta", "0.1", "--steps", "20000",
     ]);
-    for (cell, obj) in [
-        ("000-time-b0.1-r200-s1", "time"),
-        ("001-energy-b0.1-r200-s1", "energy"),
-    ] {
-        let c = dir.join("cells").join(cell);
-        std::fs::create_dir_all(&c).unwrap();
-        for ext in ["policy", "json"] {
-            std::fs::copy(
-                root.join(format!("policies/{obj}-b0.1-r200.{ext}")),
-                c.join(format!("{cell}.{ext}")),
-            )
-            .unwrap();
-        }
-    }
+    stand_in_policies(
+        &dir,
+        &[
+            ("000-time-b0.1-r200-s1", "time"),
+            ("001-energy-b0.1-r200-s1", "energy"),
+        ],
+    );
     let small = ["--substeps", "10", "--interval", "2", "--max-iter", "300"];
     for k in ["0", "2"] {
         let mut a = vec!["sweep", "oc", "--dir", &d, "--index", k];

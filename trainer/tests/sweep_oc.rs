@@ -5,7 +5,7 @@
 //! are tested in `tests/oc.rs` (feature `oc`).
 
 mod common;
-use common::{glider, stderr};
+use common::{glider, stand_in_policies, stderr};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -40,20 +40,13 @@ fn two_cell_plan(name: &str, finished: bool) -> PathBuf {
         "20000",
     ]);
     if finished {
-        for (cell, obj) in [
-            ("000-time-b0.1-r200-s1", "time"),
-            ("001-energy-b0.1-r200-s1", "energy"),
-        ] {
-            let d = dir.join("cells").join(cell);
-            std::fs::create_dir_all(&d).unwrap();
-            for ext in ["policy", "json"] {
-                std::fs::copy(
-                    root().join(format!("policies/{obj}-b0.1-r200.{ext}")),
-                    d.join(format!("{cell}.{ext}")),
-                )
-                .unwrap();
-            }
-        }
+        stand_in_policies(
+            &dir,
+            &[
+                ("000-time-b0.1-r200-s1", "time"),
+                ("001-energy-b0.1-r200-s1", "energy"),
+            ],
+        );
     }
     dir
 }

@@ -74,3 +74,21 @@ pub fn snapshot(dir: &Path) -> Vec<(PathBuf, u64)> {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// Puts the committed (0.1, 200) policies in as the exported policies of
+/// finished sweep cells in `dir`: each `(cell name, objective)` gets
+/// `policies/OBJECTIVE-b0.1-r200.{policy,json}` as `cells/NAME/NAME.*`.
+pub fn stand_in_policies(dir: &Path, cells: &[(&str, &str)]) {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (cell, obj) in cells {
+        let c = dir.join("cells").join(cell);
+        std::fs::create_dir_all(&c).unwrap();
+        for ext in ["policy", "json"] {
+            std::fs::copy(
+                root.join(format!("policies/{obj}-b0.1-r200.{ext}")),
+                c.join(format!("{cell}.{ext}")),
+            )
+            .unwrap();
+        }
+    }
+}
