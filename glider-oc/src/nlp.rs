@@ -8,8 +8,9 @@
 //!
 //! Constraints: the shooting defects s_{k+1} − Φ(s_k, τ_k, L_k) = 0, where Φ
 //! is glider-core's own RK4 ([`glider_core::rk4_step`], the same substeps as
-//! [`glider_core::advance`], bit for bit); the height over the ground ≥ 0 at
-//! every interior node and at every interval's midpoint substep; and the
+//! [`glider_core::advance`], bit for bit); the height over the ground ≥ the
+//! margin (0 unless a repair raised it) at every interior node and at every
+//! interval's midpoint substep; and the
 //! landing x_M = 100, y_M = ground(100), θ_M = π/4 + 2πN.
 //!
 //! Derivatives are exact: one forward-mode [`Dual`] sweep per interval with
@@ -80,6 +81,11 @@ pub struct Shooting {
     pub progress_every: usize,
     /// A label for the progress lines.
     pub label: String,
+    /// The least height over the ground required at the constrained points
+    /// (interior nodes and midpoint substeps); 0 is the task's ground. A
+    /// solve whose flight dips under the ground between those points is
+    /// repaired by raising it ([`crate::solve`]).
+    pub ground_margin: f64,
 }
 
 /// Indices into the variable vector.
@@ -215,11 +221,13 @@ impl Nlp for Shooting {
     }
     fn constraint_bounds(&self) -> (Vec<f64>, Vec<f64>) {
         let m = self.m();
-        let lo = vec![0.0; m];
+        let mut lo = vec![0.0; m];
         let mut hi = vec![0.0; m];
         for k in 0..self.intervals() {
+            lo[self.mid_row(k)] = self.ground_margin;
             hi[self.mid_row(k)] = 1e19;
             if k >= 1 {
+                lo[self.node_row(k)] = self.ground_margin;
                 hi[self.node_row(k)] = 1e19;
             }
         }

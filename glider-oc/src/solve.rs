@@ -24,6 +24,10 @@ pub const AUTO_EXTRA_TURNS: usize = 6;
 /// constraint tolerance is 1e-10) before the solution is refused.
 const GROUND_TOL: f64 = 1e-8;
 
+/// Re-solves with a raised ground margin after a dip under the ground
+/// between the constrained points, at most.
+const REPAIRS: usize = 4;
+
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
 
@@ -183,6 +187,7 @@ fn base(spec: &OcSpec, params: Params<f64>, turns: i32, a: Vec<f64>, b: Vec<f64>
         theta_goal: spec.target.map_or(theta_goal(turns), |t| t.1),
         progress_every: spec.progress_every,
         label: String::new(),
+        ground_margin: 0.0,
     }
 }
 
@@ -359,20 +364,44 @@ fn solve_one(
         b.label = format!("{tag} N={turns} fixed grid {full}×{dt}+h");
         let h0 = (rb.duration() - full as f64 * dt).clamp(1e-3, upper);
         let xb0 = initial(&b, &rb, h0);
-        let sb = run(&mut b, &xb0, spec, spec.max_iter);
+        let mut sb = run(&mut b, &xb0, spec, spec.max_iter);
         iterations += sb.iterations;
         if !sb.status.solved() {
             break;
+        }
+        // The ground is constrained at the nodes and midpoints only: a
+        // flight that dips under it between them would touch down early in
+        // the simulator, so it is no solution. Such a flight is repaired by
+        // asking for a margin over the ground at the constrained points
+        // (twice the margin so far plus the depth, over at most REPAIRS
+        // solves, each warm-started from the last): the repaired flight is
+        // a valid landing, at most that margin more conservative than the
+        // dipping one.
+        let (_, mut clearance) = super::flight_rows(&b, &sb.x, 1);
+        for _ in 0..REPAIRS {
+            if clearance >= -GROUND_TOL {
+                break;
+            }
+            dip = Some(-clearance);
+            b.ground_margin = 2.0 * (b.ground_margin - clearance);
+            b.label = format!(
+                "{tag} N={turns} fixed grid {full}×{dt}+h, ground margin {:.1e}",
+                b.ground_margin
+            );
+            let repaired = run(&mut b, &sb.x, spec, spec.max_iter);
+            iterations += repaired.iterations;
+            if !repaired.status.solved() {
+                break;
+            }
+            sb = repaired;
+            clearance = super::flight_rows(&b, &sb.x, 1).1;
         }
         let h = sb.x[b.time_param()];
         rb = reference(&b, &sb.x);
         let at_upper = h > upper - 1e-6 && upper >= dt;
         let at_lower = h < 1e-5 && full > 0;
-        // The ground is constrained at the nodes and midpoints only: a
-        // flight that dips under it between them would touch down early in
-        // the simulator, so it is no solution. The best of the valid
-        // solves is kept (a later move of N may find a worse one).
-        let (_, clearance) = super::flight_rows(&b, &sb.x, 1);
+        // The best of the valid solves is kept (a later move of N may find a
+        // worse one).
         if clearance < -GROUND_TOL {
             dip = Some(-clearance);
         } else if best

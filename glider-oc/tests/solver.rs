@@ -82,6 +82,7 @@ fn small_problem(objective: Objective, scaled: bool) -> (Shooting, Vec<f64>) {
         theta_goal: 1.0,
         progress_every: 0,
         label: String::new(),
+        ground_margin: 0.0,
     };
     // A point off the solution: the flight's states (at a later, moving
     // part), perturbed, with varied torques.
@@ -206,4 +207,27 @@ fn continuation_from_a_solution_reaches_another_landing_angle() {
     let last = sol.shooting.state(&sol.x, sol.shooting.intervals());
     assert!((last.theta - goal).abs() < 1e-8 && (last.x - x_land).abs() < 1e-8);
     assert!(sol.e <= e_const + 1e-9, "E = {} vs {e_const}", sol.e);
+}
+
+/// The repair of a flight that dips under the ground between the
+/// constrained points raises the lower bound of exactly the ground rows
+/// (every midpoint and interior node) to the margin, and nothing else.
+#[test]
+fn a_ground_margin_bounds_only_the_ground_rows() {
+    let (mut sh, _) = small_problem(Objective::Time, false);
+    let (lo0, hi0) = sh.constraint_bounds();
+    sh.ground_margin = 0.01;
+    let (lo, hi) = sh.constraint_bounds();
+    assert_eq!(hi, hi0);
+    let m = sh.intervals();
+    let raised: Vec<usize> = (0..lo.len()).filter(|&r| lo[r] != lo0[r]).collect();
+    assert_eq!(raised.len(), 2 * m - 1, "M midpoints and M - 1 interior nodes");
+    for r in &raised {
+        assert_eq!(lo[*r], 0.01);
+        assert_eq!(lo0[*r], 0.0);
+        assert_eq!(hi[*r], 1e19, "row {r} is an inequality");
+    }
+    for k in 0..m {
+        assert!(raised.contains(&sh.mid_row_of(k)));
+    }
 }

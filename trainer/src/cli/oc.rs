@@ -139,6 +139,10 @@ mod with_ipopt {
         max_defect: f64,
         replay_interval_defect: f64,
         min_ground_clearance: f64,
+        /// The least height required at the constrained points: 0, or the
+        /// margin that repaired a flight dipping under the ground between
+        /// them (glider-oc's solve).
+        ground_margin: f64,
         wall_s: f64,
         total_wall_s: f64,
         intervals: usize,
@@ -296,6 +300,7 @@ mod with_ipopt {
             max_defect: sol.max_defect,
             replay_interval_defect: replay_defect(sh, &sol.x),
             min_ground_clearance: clearance,
+            ground_margin: sh.ground_margin,
             wall_s: sol.wall_s,
             total_wall_s: clock.elapsed().as_secs_f64(),
             intervals: sh.intervals(),
