@@ -1,9 +1,11 @@
 //! Figures, each as SVG or PNG by the output's extension ([`render`](mod@render)): a
 //! flight (x–y path over the ground, angular velocity and torque against
 //! time), the paper's Fig. 2 picture of a flight ([`paper`]), a learning
-//! curve (training landings against episodes) and several learning curves.
+//! curve (training landings against episodes), several learning curves and
+//! the energy–time plane of optima and policies ([`costs`]).
 
 pub mod colour;
+pub mod costs;
 pub mod flight;
 pub mod landings;
 pub mod paper;

@@ -24,6 +24,12 @@ pub struct PlotArgs {
     /// A training run's per-episode CSV (columns `episode`, `x_T`).
     #[arg(long)]
     pub training: Option<PathBuf>,
+    /// The energy–time plane: `glider oc` summaries (`summary.json`) and
+    /// policy reports (`POLICY.json`), comma-separated; E against T, the
+    /// optima joined by a line.
+    #[arg(long, value_delimiter = ',', num_args = 1.., value_name = "JSON,...",
+          conflicts_with_all = ["trajectory", "training"])]
+    pub costs: Vec<PathBuf>,
     /// How to draw a trajectory.
     #[arg(long, value_enum, default_value_t = Style::Summary)]
     pub style: Style,
@@ -85,6 +91,20 @@ pub fn run(a: PlotArgs) -> Result<()> {
         bail!("--uv-window takes two numbers FROM,TO");
     }
     let mut extra = String::new();
+    if !a.costs.is_empty() {
+        let points = a
+            .costs
+            .iter()
+            .map(|p| trainer::plot::costs::read_point(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        let title = a
+            .title
+            .clone()
+            .unwrap_or_else(|| "control energy against landing time".into());
+        trainer::plot::costs::costs_svg(&points, &title, &a.out)?;
+        eprintln!("wrote {} ({} points)", a.out.display(), points.len());
+        return Ok(());
+    }
     match (&a.trajectory, &a.training) {
         (Some(t), None) if a.style == Style::Paper => {
             // Bad rows are reported before a missing body.
@@ -120,7 +140,7 @@ pub fn run(a: PlotArgs) -> Result<()> {
             bail!("--style paper draws a --trajectory, not --training")
         }
         (None, Some(t)) => trainer::plot::learning_curve_svg(t, &a.out, &title(t), a.window)?,
-        _ => bail!("give --trajectory FILE or --training FILE"),
+        _ => bail!("give --trajectory FILE, --training FILE or --costs JSON,..."),
     }
     eprintln!("wrote {}{extra}", a.out.display());
     Ok(())
