@@ -221,7 +221,11 @@ fn a_ground_margin_bounds_only_the_ground_rows() {
     assert_eq!(hi, hi0);
     let m = sh.intervals();
     let raised: Vec<usize> = (0..lo.len()).filter(|&r| lo[r] != lo0[r]).collect();
-    assert_eq!(raised.len(), 2 * m - 1, "M midpoints and M - 1 interior nodes");
+    assert_eq!(
+        raised.len(),
+        2 * m - 1,
+        "M midpoints and M - 1 interior nodes"
+    );
     for r in &raised {
         assert_eq!(lo[*r], 0.01);
         assert_eq!(lo0[*r], 0.0);

@@ -93,6 +93,21 @@ fn the_problem_list_follows_the_plan_and_the_finished_cells() {
         )),
         "{out}"
     );
+    // A policy whose flight lands far from x = 100 is a poor guess: the
+    // other objective's policy of the body is taken, and the problem's own
+    // policy is still the one compared.
+    let json = dir.join("cells/000-time-b0.1-r200-s1/000-time-b0.1-r200-s1.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    v["eval_f64"]["x_t"] = serde_json::json!(60.0);
+    std::fs::write(&json, v.to_string()).unwrap();
+    let out = ok(&["sweep", "oc", "--dir", &s(&dir), "--list"]);
+    assert!(
+        out.contains(
+            "0 time-b0.1-r200: from other objective's policy cells/001-energy-b0.1-r200-s1/"
+        ),
+        "{out}"
+    );
     // An index out of range is one error line.
     let o = glider(&["sweep", "oc", "--dir", &s(&dir), "--index", "3"]);
     assert_eq!(o.status.code(), Some(2));

@@ -86,7 +86,9 @@ pub fn read_point(path: &Path) -> Result<CostPoint, PlotError> {
     if v.get("T").is_some() && v.get("status").is_some() {
         let status = v["status"].as_str().unwrap_or("");
         if !matches!(status, "Solve_Succeeded" | "Solved_To_Acceptable_Level") {
-            return Err(bad(format!("the solve did not converge (status {status:?})")));
+            return Err(bad(format!(
+                "the solve did not converge (status {status:?})"
+            )));
         }
         let t_max = v["t_max"].as_f64();
         let label = t_max.map_or("OC, T free".to_string(), |b| format!("OC, T ≤ {b}"));
@@ -144,7 +146,9 @@ impl Figure for Costs<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let ts: Vec<f64> = self.points.iter().map(|p| p.t).collect();
         let es: Vec<f64> = self.points.iter().map(|p| p.e).collect();
-        let (t_lo, t_hi) = ts.iter().fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
+        let (t_lo, t_hi) = ts
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), v| (a.min(*v), b.max(*v)));
         let e_hi = es.iter().fold(0.0_f64, |a, v| a.max(*v));
         let dt = step((t_hi - t_lo).max(1.0), 6.0);
         // Room on the left for the optima's labels, which sit left of them.
@@ -194,7 +198,9 @@ impl Figure for Costs<'_> {
             ))
             .map_err(msg)?
             .label("optimal control (glider oc)")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2)));
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], blue.stroke_width(2))
+            });
         }
         let font = ("sans-serif", 14).into_font();
         for p in &optima {
@@ -206,15 +212,25 @@ impl Figure for Costs<'_> {
                     + Text::new(
                         format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e),
                         (-9, 7),
-                        font.clone().color(&blue).pos(Pos::new(HPos::Right, VPos::Top)),
+                        font.clone()
+                            .color(&blue)
+                            .pos(Pos::new(HPos::Right, VPos::Top)),
                     ),
             ))
             .map_err(msg)?;
         }
         let mut first = true;
-        for p in self.points.iter().filter(|p| p.source == CostSource::Policy) {
+        for p in self
+            .points
+            .iter()
+            .filter(|p| p.source == CostSource::Policy)
+        {
             let s = ch
-                .draw_series(std::iter::once(TriangleMarker::new((p.t, p.e), 7, red.filled())))
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    (p.t, p.e),
+                    7,
+                    red.filled(),
+                )))
                 .map_err(msg)?;
             if first {
                 s.label("policy (flight from the origin)")
@@ -226,7 +242,9 @@ impl Figure for Costs<'_> {
                     + Text::new(
                         format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e),
                         (11, 0),
-                        font.clone().color(&red).pos(Pos::new(HPos::Left, VPos::Center)),
+                        font.clone()
+                            .color(&red)
+                            .pos(Pos::new(HPos::Left, VPos::Center)),
                     ),
             ))
             .map_err(msg)?;
@@ -285,8 +303,14 @@ mod tests {
         let p = read_point(&pol).unwrap();
         assert_eq!((p.label.as_str(), p.t, p.e), ("energy-x", 134.3, 2.0));
         let cases = [
-            (r#"{"T":1,"E":1,"status":"Maximum_Iterations_Exceeded"}"#, "did not converge"),
-            (r#"{"eval_f64":{"outcome":"crashed","t":1,"e":1}}"#, "did not land"),
+            (
+                r#"{"T":1,"E":1,"status":"Maximum_Iterations_Exceeded"}"#,
+                "did not converge",
+            ),
+            (
+                r#"{"eval_f64":{"outcome":"crashed","t":1,"e":1}}"#,
+                "did not land",
+            ),
             (r#"{"eval_f64":{"outcome":"landed","t":1}}"#, "eval_f64.e"),
             (r#"{"x":1}"#, "neither"),
             ("not json", "not JSON"),

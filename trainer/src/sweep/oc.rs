@@ -15,9 +15,12 @@
 //! is asked for (`glider sweep oc --index K`, a Slurm array task).
 //!
 //! Each solve starts from a guess ([`Guess`]): the finished policy of the
-//! same problem (its flight; it is also `--compare`d), else the finished
-//! policy of the other objective of the same body, else the constant torque
-//! that lands nearest x = 100. `glider oc --turns auto` walks over the turn
+//! same problem if its flight lands within [`GUESS_LANDS_WITHIN`] of
+//! x = 100, else the other objective's policy of the same body if that one
+//! does, else whichever of the two is there (own first), else the constant
+//! torque that lands nearest x = 100. The problem's own policy, where there
+//! is one, is always `--compare`d, so its summary holds the policy's T and
+//! E. `glider oc --turns auto` walks over the turn
 //! counts from the guess's and keeps the best valid solution, and never
 //! replaces a better earlier one in its directory. The sweep talks to
 //! `glider oc` through its command line only, as it does to `glider train`.
@@ -37,6 +40,12 @@ pub const OC_DIR: &str = "oc";
 /// A problem's record of a failed solve, beside its directory
 /// (`oc/NAME.failed.json`).
 pub const FAILED_SUFFIX: &str = ".failed.json";
+
+/// How near x = 100 (in x) a policy's flight from the origin must land to
+/// be preferred as the guess: the perch's tolerance. A flight that lands
+/// far from the target (a do-nothing policy, an overshoot) leads IPOPT to
+/// a poor local optimum or none.
+pub const GUESS_LANDS_WITHIN: f64 = 1.0;
 
 /// Where a solve starts from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,6 +78,9 @@ pub struct OcProblem {
     pub cell: Option<usize>,
     /// Where the solve starts.
     pub guess: Guess,
+    /// The problem's own policy (relative to the sweep directory), when its
+    /// cell has finished: `--compare`d.
+    pub compare: Option<String>,
 }
 
 /// The name of the free problem of (`objective`, β, ρ*).
@@ -88,15 +100,24 @@ fn other(o: Objective) -> Objective {
     }
 }
 
-/// The policy's deterministic T from the origin, from the JSON report
-/// beside it (`eval_f64.t`).
-fn policy_t(dir: &Path, policy: &str) -> Option<f64> {
+/// A number of the policy's deterministic flight from the origin, from the
+/// JSON report beside it (`eval_f64.FIELD`).
+fn policy_eval(dir: &Path, policy: &str, field: &str) -> Option<f64> {
     let p = dir.join(policy).with_extension("json");
     let text = read_text(&p, MAX_CONFIG_BYTES).ok()?;
     let v: serde_json::Value = serde_json::from_str(&text).ok()?;
-    v["eval_f64"]["t"]
-        .as_f64()
-        .filter(|t| t.is_finite() && *t > 0.0)
+    v["eval_f64"][field].as_f64().filter(|t| t.is_finite())
+}
+
+/// The policy's deterministic T from the origin (`eval_f64.t`).
+fn policy_t(dir: &Path, policy: &str) -> Option<f64> {
+    policy_eval(dir, policy, "t").filter(|t| *t > 0.0)
+}
+
+/// Whether the policy's flight from the origin lands within
+/// [`GUESS_LANDS_WITHIN`] of x = 100 (`eval_f64.x_t`).
+fn lands_near_target(dir: &Path, policy: &str) -> bool {
+    policy_eval(dir, policy, "x_t").is_some_and(|x| (x - 100.0).abs() <= GUESS_LANDS_WITHIN)
 }
 
 /// The problems of `plan`, in plan order: the free problems of each body
@@ -110,9 +131,17 @@ pub fn problems(dir: &Path, plan: &Plan) -> Vec<OcProblem> {
             .find(|c| state(dir, c) == CellState::Finished)
             .map(|c| c.policy.clone())
     };
-    let guess = |o: Objective, beta: f64, rho: f64| match finished(o, beta, rho) {
-        Some(p) => Guess::SamePolicy(p),
-        None => finished(other(o), beta, rho).map_or(Guess::Constant, Guess::OtherPolicy),
+    let guess = |o: Objective, beta: f64, rho: f64| {
+        let own = finished(o, beta, rho);
+        let theirs = finished(other(o), beta, rho);
+        let lands = |p: &Option<String>| p.as_deref().is_some_and(|p| lands_near_target(dir, p));
+        match (own, theirs) {
+            (Some(p), _) if lands(&Some(p.clone())) => Guess::SamePolicy(p),
+            (_, Some(q)) if lands(&Some(q.clone())) => Guess::OtherPolicy(q),
+            (Some(p), _) => Guess::SamePolicy(p),
+            (None, Some(q)) => Guess::OtherPolicy(q),
+            (None, None) => Guess::Constant,
+        }
     };
     let mut out: Vec<OcProblem> = Vec::new();
     for c in &plan.cells {
@@ -126,6 +155,7 @@ pub fn problems(dir: &Path, plan: &Plan) -> Vec<OcProblem> {
                 t_max: None,
                 cell: None,
                 guess: guess(c.objective, c.beta, c.rho),
+                compare: finished(c.objective, c.beta, c.rho),
             });
         }
     }
@@ -145,6 +175,7 @@ pub fn problems(dir: &Path, plan: &Plan) -> Vec<OcProblem> {
             t_max,
             cell: Some(c.index),
             guess: Guess::SamePolicy(c.policy.clone()),
+            compare: Some(c.policy.clone()),
         });
     }
     out
@@ -215,10 +246,17 @@ pub fn oc_args(p: &OcProblem, o: &OcOptions) -> Vec<String> {
     if let Some(t) = p.t_max {
         a.extend(["--t-max".into(), t.to_string()]);
     }
+    // Without --guess, glider oc starts from the --compare'd policy.
     match &p.guess {
-        Guess::SamePolicy(f) => a.extend(["--compare".into(), f.clone()]),
+        Guess::SamePolicy(_) => {}
         Guess::OtherPolicy(f) => a.extend(["--guess".into(), f.clone()]),
         Guess::Constant => a.extend(["--guess".into(), "constant".into()]),
+    }
+    if let Some(c) = p.compare.as_ref().or(match &p.guess {
+        Guess::SamePolicy(f) => Some(f),
+        _ => None,
+    }) {
+        a.extend(["--compare".into(), c.clone()]);
     }
     if let Some(m) = o.max_iter {
         a.extend(["--max-iter".into(), m.to_string()]);
