@@ -28,6 +28,11 @@ const GROUND_TOL: f64 = 1e-8;
 /// between the constrained points, at most.
 const REPAIRS: usize = 4;
 
+/// IPOPT iterations per repair solve, at most: it starts from a converged
+/// neighbour, and one that does not come back within these is not worth the
+/// wait.
+const REPAIR_MAX_ITER: i32 = 300;
+
 /// Upper bound on T when it is free.
 const T_FREE_MAX: f64 = 2000.0;
 
@@ -388,7 +393,7 @@ fn solve_one(
                 "{tag} N={turns} fixed grid {full}×{dt}+h, ground margin {:.1e}",
                 b.ground_margin
             );
-            let repaired = run(&mut b, &sb.x, spec, spec.max_iter);
+            let repaired = run(&mut b, &sb.x, spec, spec.max_iter.min(REPAIR_MAX_ITER));
             iterations += repaired.iterations;
             if !repaired.status.solved() {
                 break;

@@ -195,6 +195,60 @@ fn collect_sets_each_cell_beside_its_optimum_or_says_why_not() {
     );
 }
 
+/// A cell whose policy misses the landing gets no ratio to its optimum (its
+/// T is that of a landing short of x = 100), and the map says "missed".
+#[test]
+fn a_policy_that_misses_the_landing_gets_no_ratio() {
+    let dir = std::env::temp_dir().join(format!("glider-sweep-oc-{}-missed", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = s(&dir);
+    ok(&[
+        "sweep",
+        "plan",
+        "--dir",
+        &d,
+        "--rho",
+        "25",
+        "--beta",
+        "0.025",
+        "--steps",
+        "20000",
+        "--objectives",
+        "time",
+    ]);
+    // The committed sweep's cell 000 (this body), which lands at x_T ≈ 96.9.
+    let cell = "000-time-b0.025-r25-s1";
+    let src = root().join("results/sweep/cells").join(cell);
+    std::fs::create_dir_all(dir.join("cells").join(cell)).unwrap();
+    for ext in ["policy", "json"] {
+        std::fs::copy(
+            src.join(format!("{cell}.{ext}")),
+            dir.join("cells").join(cell).join(format!("{cell}.{ext}")),
+        )
+        .unwrap();
+    }
+    let oc = dir.join("oc/time-b0.025-r25");
+    std::fs::create_dir_all(&oc).unwrap();
+    std::fs::write(
+        oc.join("summary.json"),
+        r#"{"T": 78.0, "E": 14.4, "turns": 5, "status": "Solve_Succeeded", "t_max": null}"#,
+    )
+    .unwrap();
+    ok(&["sweep", "collect", "--dir", &d, "--held-out-flights", "0"]);
+    let j = summary(&dir);
+    let c = &j["cells"][0];
+    assert_eq!(c["within_tolerance"], false, "{c}");
+    assert_eq!(c["oc"]["T"], 78.0);
+    assert_eq!(j["oc_valid"], 1);
+    assert!(c["rl_over_oc"].is_null(), "{c}");
+    let svg = std::fs::read_to_string(dir.join("oc-ratio.svg")).unwrap();
+    assert!(
+        svg.contains("\nmissed\n"),
+        "the map says why there is no ratio"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Without the `oc` feature, `sweep oc` says how to get it, once, and
 /// solves (and records) nothing.
 #[cfg(not(feature = "oc"))]

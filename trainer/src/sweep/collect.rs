@@ -92,8 +92,9 @@ pub struct CellSummary {
     /// Why the cell's problem has no solution (`glider oc`'s last error
     /// line), if its solve failed.
     pub oc_error: Option<String>,
-    /// The policy's cost over the optimum's, where both are valid: T / T_oc
-    /// (time), E / E_oc with T free (energy).
+    /// The policy's cost over the optimum's, where the policy lands within
+    /// tolerance and the optimum is valid: T / T_oc (time), E / E_oc with T
+    /// free (energy).
     pub rl_over_oc: Option<f64>,
     /// Energy cells: E / E_oc at the policy's own T.
     pub rl_over_oc_at_t: Option<f64>,
@@ -337,8 +338,14 @@ fn add_oc(dir: &Path, s: &mut CellSummary) {
         let (p, o) = (policy?, if time { oc.t } else { oc.e });
         (p.is_finite() && o > 0.0).then(|| p / o)
     };
+    // A flight that misses the landing has no comparable cost: its T or E
+    // is that of another task (a landing short of x = 100, or a tumble).
     let time = s.objective == Objective::Time;
-    let cost = if time { s.t } else { s.e };
+    let cost = match s.within_tolerance {
+        Some(true) if time => s.t,
+        Some(true) => s.e,
+        _ => None,
+    };
     s.rl_over_oc = ratio(cost, &s.oc, time);
     if !time {
         s.rl_over_oc_at_t = ratio(cost, &s.oc_at_t, false);

@@ -4,7 +4,8 @@
 //! than the policy's own T of the energy cells; each cell a square coloured
 //! by the ratio (log scale from 1, white, to 10 and beyond, dark) with the
 //! ratio written in it, "–" where the policy or a valid optimum is missing
-//! ("failed" where the cell's solve failed).
+//! ("failed" where the cell's solve failed, "missed" where the policy does
+//! not land within tolerance).
 use super::collect::{CellSummary, Summary};
 use super::phase::{grid, tick};
 use super::plan::Objective;
@@ -96,9 +97,18 @@ impl RatioMap<'_> {
                 fill.filled(),
             )))
             .map_err(msg)?;
-            // A failed solve of the panel's own problem says so.
+            // A failed solve of the panel's own problem says so, and so does
+            // a policy that misses the landing (no comparable cost).
             let failed = r.is_none() && own_problem && c.oc_error.is_some();
-            let text = r.map_or(if failed { "failed" } else { "–" }.into(), |r| {
+            let missed = r.is_none() && !failed && c.within_tolerance == Some(false);
+            let none = if failed {
+                "failed"
+            } else if missed {
+                "missed"
+            } else {
+                "–"
+            };
+            let text = r.map_or(none.into(), |r| {
                 if r < 10.0 {
                     format!("{r:.3}")
                 } else {
@@ -129,7 +139,7 @@ impl Figure for RatioMap<'_> {
         let (top, body) = root.split_vertically(40);
         top.draw(&Text::new(
             format!(
-                "policy / optimal control of the same problem ({} of {} cells with a valid optimum); 1 = optimal, grey: no ratio yet",
+                "policy / optimal control of the same problem ({} of {} cells with a valid optimum); 1 = optimal; grey: no ratio (missed: the policy does not land within 0.1 and 1°)",
                 self.s.oc_valid, self.s.planned
             ),
             (20, 12),
