@@ -22,23 +22,22 @@ fn ok(args: &[&str]) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
+/// A fresh plan directory `name` of the bodies in `body` (`--rho … --beta …`
+/// and any other `sweep plan` flags), 20,000 steps per cell.
+fn plan(name: &str, body: &[&str]) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("glider-sweep-oc-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = s(&dir);
+    let mut args = vec!["sweep", "plan", "--dir", &d, "--steps", "20000"];
+    args.extend_from_slice(body);
+    ok(&args);
+    dir
+}
+
 /// A plan of the (0.1, 200) body for both objectives; with `finished`, the
 /// committed policies stand in as the cells' exported policies.
 fn two_cell_plan(name: &str, finished: bool) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("glider-sweep-oc-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    ok(&[
-        "sweep",
-        "plan",
-        "--dir",
-        &s(&dir),
-        "--rho",
-        "200",
-        "--beta",
-        "0.1",
-        "--steps",
-        "20000",
-    ]);
+    let dir = plan(name, &["--rho", "200", "--beta", "0.1"]);
     if finished {
         stand_in_policies(
             &dir,
@@ -199,23 +198,11 @@ fn collect_sets_each_cell_beside_its_optimum_or_says_why_not() {
 /// T is that of a landing short of x = 100), and the map says "missed".
 #[test]
 fn a_policy_that_misses_the_landing_gets_no_ratio() {
-    let dir = std::env::temp_dir().join(format!("glider-sweep-oc-{}-missed", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = plan(
+        "missed",
+        &["--rho", "25", "--beta", "0.025", "--objectives", "time"],
+    );
     let d = s(&dir);
-    ok(&[
-        "sweep",
-        "plan",
-        "--dir",
-        &d,
-        "--rho",
-        "25",
-        "--beta",
-        "0.025",
-        "--steps",
-        "20000",
-        "--objectives",
-        "time",
-    ]);
     // The committed sweep's cell 000 (this body), which lands at x_T ≈ 96.9.
     let cell = "000-time-b0.025-r25-s1";
     let src = root().join("results/sweep/cells").join(cell);

@@ -134,10 +134,10 @@ pub fn problems(dir: &Path, plan: &Plan) -> Vec<OcProblem> {
     let guess = |o: Objective, beta: f64, rho: f64| {
         let own = finished(o, beta, rho);
         let theirs = finished(other(o), beta, rho);
-        let lands = |p: &Option<String>| p.as_deref().is_some_and(|p| lands_near_target(dir, p));
+        let lands = |p: &str| lands_near_target(dir, p);
         match (own, theirs) {
-            (Some(p), _) if lands(&Some(p.clone())) => Guess::SamePolicy(p),
-            (_, Some(q)) if lands(&Some(q.clone())) => Guess::OtherPolicy(q),
+            (Some(p), _) if lands(&p) => Guess::SamePolicy(p),
+            (_, Some(q)) if lands(&q) => Guess::OtherPolicy(q),
             (Some(p), _) => Guess::SamePolicy(p),
             (None, Some(q)) => Guess::OtherPolicy(q),
             (None, None) => Guess::Constant,
