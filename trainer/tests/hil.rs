@@ -254,17 +254,20 @@ struct Raw {
 }
 
 impl Raw {
+    /// Connects to QEMU's socket, retrying while it starts. A connection to
+    /// itself (Linux's TCP self-connect when the port is in the ephemeral
+    /// range and nothing listens yet) is dropped and retried.
     fn connect(q: &Qemu) -> Self {
-        let deadline = Instant::now() + Duration::from_secs(10);
+        let deadline = Instant::now() + Duration::from_secs(20);
         let s = loop {
             match TcpStream::connect(("127.0.0.1", q.port)) {
-                Ok(s) => break s,
-                Err(e) if Instant::now() < deadline => {
-                    let _ = e;
-                    std::thread::sleep(Duration::from_millis(20));
-                }
-                Err(e) => panic!("connect: {e}"),
+                Ok(s) if s.local_addr().ok() != s.peer_addr().ok() => break s,
+                Ok(_) => {}
+                Err(e) if Instant::now() >= deadline => panic!("connect: {e}"),
+                Err(_) => {}
             }
+            assert!(Instant::now() < deadline, "no connection to QEMU");
+            std::thread::sleep(Duration::from_millis(20));
         };
         s.set_read_timeout(Some(Duration::from_millis(300)))
             .unwrap();
@@ -309,10 +312,26 @@ impl Raw {
     }
 
     /// Sends `RESET` until the controller answers (it may still be booting).
-    fn reset(&mut self) {
-        for _ in 0..40 {
-            self.send_raw(&[0]);
-            self.send(0, Message::Reset);
+    /// A connection QEMU closes while it starts (a broken pipe, an end of
+    /// stream) is opened again.
+    fn reset(&mut self, q: &Qemu) {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while Instant::now() < deadline {
+            let mut out = [0u8; MAX_FRAME];
+            let n = Frame {
+                seq: 0,
+                msg: Message::Reset,
+            }
+            .encode(&mut out)
+            .unwrap();
+            let sent = self
+                .s
+                .write_all(&[0])
+                .and_then(|()| self.s.write_all(&out[..n]));
+            if sent.is_err() {
+                *self = Self::connect(q);
+                continue;
+            }
             if let Some((0, Message::Status(_))) = self.recv() {
                 return;
             }
@@ -445,7 +464,7 @@ fn bad_frames_get_error_frames_and_refused_states_hold_then_fail_safe() {
     }
     let q = Qemu::start();
     let mut r = Raw::connect(&q);
-    r.reset();
+    r.reset(&q);
     let s = [10.0, -3.0, 0.3, 1.2, -0.4, 0.05];
     // A corrupted state frame: an error, never a torque.
     r.send_raw(&corrupted_state(1, s, 10));
@@ -494,7 +513,7 @@ fn bad_frames_get_error_frames_and_refused_states_hold_then_fail_safe() {
     assert_eq!(r.expect_torque(5), (0.0, mode::FAIL_SAFE));
     r.send(6, Message::State(s));
     assert_eq!(r.expect_torque(6), (0.0, mode::FAIL_SAFE));
-    r.reset();
+    r.reset(&q);
     r.send(1, Message::State(s));
     let (tau, m) = r.expect_torque(1);
     assert_eq!((tau.to_bits(), m), (tau1.to_bits(), mode::COMPUTED));

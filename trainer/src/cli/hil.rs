@@ -164,11 +164,15 @@ impl Client {
     fn open(p: &PortArgs) -> Result<Self> {
         let timeout = Duration::from_millis(p.timeout_ms.max(1));
         let port: Box<dyn Port> = if let Some(addr) = p.port.strip_prefix("tcp:") {
-            // QEMU may not listen yet: retry until the timeout.
+            // QEMU may not listen yet: retry until the timeout. A socket
+            // connected to itself (Linux's TCP self-connect to a free port of
+            // the ephemeral range) is no controller: dropped and retried.
             let deadline = Instant::now() + timeout;
             let stream = loop {
                 match TcpStream::connect(addr) {
-                    Ok(s) => break s,
+                    Ok(s) if s.local_addr().ok() != s.peer_addr().ok() => break s,
+                    Ok(_) if Instant::now() < deadline => std::thread::sleep(POLL),
+                    Ok(_) => bail!("cannot connect to {addr} within {} ms", p.timeout_ms),
                     Err(e) if Instant::now() < deadline => {
                         let _ = e;
                         std::thread::sleep(POLL);
