@@ -403,6 +403,7 @@ fn confirmation_misses_rank_the_networks_perfect_on_the_validation_set() {
         within_1: ok,
         within_1_5deg: ok,
         within_0_1_1deg: 0,
+        within_0_01_0_5deg: 0,
         mean_t,
         mean_e: 1.0,
         mean_err: 0.5,

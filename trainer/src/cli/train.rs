@@ -62,7 +62,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight", "precision_weight"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight", "precision_weight", "select_precise"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -89,6 +89,13 @@ pub struct TrainArgs {
     /// those validation flights (docs/training.md).
     #[arg(long)]
     pub keep_best: bool,
+    /// Select at the paper's landing precision: among the networks with the
+    /// fewest validation misses of 1 and 5° (and the origin flight within
+    /// 0.1 and 1°), prefer the one with the most validation flights within
+    /// |x_T − 100| ≤ 0.01 and |θ_T − 45°| ≤ 0.5°, then the least mean T or E
+    /// (recorded in run.json; a resume keeps it).
+    #[arg(long)]
+    pub select_precise: bool,
     /// σ of the log-normal noise on each parameter of Ψ = {A, B, μ, ν,
     /// C_T, C_R}, drawn for every training episode (as `glider robustness
     /// --sigma`); 0 or absent: the nominal model [config default: 0].
@@ -246,6 +253,7 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
             keep_best: a.keep_best,
             eval_every: a.eval_every,
             eval_all: a.eval_all,
+            select_precise: a.select_precise,
             init_policy: a.init_policy.clone(),
         },
     )?;

@@ -138,6 +138,11 @@ pub struct RunInfo {
     /// same either way; only the `val_*` columns of those rows differ.
     #[serde(default)]
     pub eval_all: bool,
+    /// Rank the validation flights' misses of the paper's precision (0.01
+    /// and 0.5°) before the cost (`--select-precise`;
+    /// [`Score::precise_misses`]). Absent from `run.json` when false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub select_precise: bool,
     /// The episode of the first evaluation whose network had no validation
     /// miss and an origin flight within 0.1 and 1° (the best from then on
     /// stays so, [`best_leaves_origin_only`]): the evaluations after it may
@@ -243,6 +248,8 @@ pub struct Fresh {
     pub eval_every: u64,
     /// Fly the validation set at every evaluation ([`RunInfo::eval_all`]).
     pub eval_all: bool,
+    /// Select on the paper's precision ([`RunInfo::select_precise`]).
+    pub select_precise: bool,
     /// Start the actor from this policy file
     /// ([`Algorithm::init_from_policy`]).
     pub init_policy: Option<PathBuf>,
@@ -425,6 +432,7 @@ impl<A: Algorithm> Run<A> {
             keep_best: f.keep_best,
             eval_every: f.eval_every,
             eval_all: f.eval_all,
+            select_precise: f.select_precise,
             perfect_since: None,
             wall_s: 0.0,
             best: None,

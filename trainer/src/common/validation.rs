@@ -28,9 +28,15 @@
 //!    with no validation miss: its flights not within 1 and 5° — so that
 //!    among the networks a small set cannot tell apart (all perfect on it),
 //!    the one that generalises best is kept, not the luckiest;
-//! 4. the mean T (time task) or E (energy task) of the validation flights
+//! 4. with `--select-precise` (`run.json`'s `select_precise`), the
+//!    validation flights *not* within the paper's landing precision
+//!    |x_T − 100| ≤ 0.01 and |θ_T − 45°| ≤ 0.5° ([`Score::precise_misses`];
+//!    0 for every network otherwise) — so that a network landing at the
+//!    paper's precision is kept over a faster or cheaper one that lands
+//!    only within 1 and 5°;
+//! 5. the mean T (time task) or E (energy task) of the validation flights
 //!    within 1 and 5°;
-//! 5. the mean error max(|x_T − 100|, |θ_T − 45°|/5°) of all validation
+//! 6. the mean error max(|x_T − 100|, |θ_T − 45°|/5°) of all validation
 //!    flights (a flight that did not land counts [`MISS_ERROR`]).
 //!
 //! With `validation_starts = 0` the score is the origin flight's alone, as
@@ -57,6 +63,10 @@ pub const MAX_VALIDATION_STARTS: usize = 4096;
 /// The stream of the validation generator ("VALIDATE" in ASCII): never the
 /// training generator's stream 0.
 const VALIDATION_STREAM: u64 = 0x5641_4C49_4441_5445;
+/// The paper's landing tolerance in x (§5: "within tolerance Δx_T ≈ 0.01").
+pub const PAPER_DX: f64 = 0.01;
+/// The paper's perching tolerance in degrees (§5: "Δθ_T ≈ 0.5°").
+pub const PAPER_DTHETA_DEG: f64 = 0.5;
 /// The error a validation flight that did not land counts in [`Score::err`].
 pub const MISS_ERROR: f64 = 1000.0;
 
@@ -119,6 +129,11 @@ pub struct ValidationSummary {
     pub within_1_5deg: u32,
     /// Landed within |x_T − 100| ≤ 0.1 and |θ_T − 45°| ≤ 1°.
     pub within_0_1_1deg: u32,
+    /// Landed within |x_T − 100| ≤ 0.01 and |θ_T − 45°| ≤ 0.5° (the paper's
+    /// precision, [`PAPER_DX`], [`PAPER_DTHETA_DEG`]; not an `evals.csv`
+    /// column).
+    #[serde(default)]
+    pub within_0_01_0_5deg: u32,
     /// Mean T of the flights within 1 and 5° (NaN if none; `null` in JSON).
     pub mean_t: f64,
     /// Mean E of the flights within 1 and 5° (NaN if none).
@@ -169,6 +184,11 @@ impl ValidationSummary {
                 .iter()
                 .flatten()
                 .filter(|f| f.within(0.1, 1.0))
+                .count() as u32,
+            within_0_01_0_5deg: flights
+                .iter()
+                .flatten()
+                .filter(|f| f.within(PAPER_DX, PAPER_DTHETA_DEG))
                 .count() as u32,
             mean_t: mean(&|f| f.t),
             mean_e: mean(&|f| f.e),
@@ -251,6 +271,10 @@ pub struct Score {
     /// `misses` already ranks).
     #[serde(default)]
     pub confirm_misses: u32,
+    /// With `--select-precise`, the validation flights not within the
+    /// paper's 0.01 and 0.5° (0 otherwise, and without a validation set).
+    #[serde(default)]
+    pub precise_misses: u32,
     /// Mean T or E of the validation flights within 1 and 5° (f64::MAX if
     /// none); with no validation set, the origin flight's T or E if within
     /// 0.1 and 1°.
@@ -274,6 +298,19 @@ pub fn score_confirmed(
     confirm: Option<&ValidationSummary>,
     energy: bool,
 ) -> Score {
+    score_selected(origin, val, confirm, energy, false)
+}
+
+/// [`score_confirmed`] that, with `precise` (`--select-precise`), also
+/// ranks the validation flights' misses of the paper's precision
+/// ([`Score::precise_misses`]).
+pub fn score_selected(
+    origin: &Flight,
+    val: &ValidationSummary,
+    confirm: Option<&ValidationSummary>,
+    energy: bool,
+    precise: bool,
+) -> Score {
     let origin_tier = origin_tier(origin);
     if val.flights == 0 {
         let cost = if energy { origin.e } else { origin.t };
@@ -283,6 +320,7 @@ pub fn score_confirmed(
                 misses: 0,
                 origin: 0,
                 confirm_misses: 0,
+                precise_misses: 0,
                 cost,
                 err: 0.0,
             },
@@ -290,6 +328,7 @@ pub fn score_confirmed(
                 misses: 0,
                 origin: 1,
                 confirm_misses: 0,
+                precise_misses: 0,
                 cost: f64::MAX,
                 err: dist,
             },
@@ -297,6 +336,7 @@ pub fn score_confirmed(
                 misses: 0,
                 origin: 2,
                 confirm_misses: 0,
+                precise_misses: 0,
                 cost: f64::MAX,
                 err: f64::MAX,
             },
@@ -307,6 +347,11 @@ pub fn score_confirmed(
         misses: val.flights - val.within_1_5deg,
         origin: origin_tier,
         confirm_misses: confirm.map_or(0, |c| c.flights - c.within_1_5deg),
+        precise_misses: if precise {
+            val.flights - val.within_0_01_0_5deg
+        } else {
+            0
+        },
         cost: if cost.is_finite() { cost } else { f64::MAX },
         err: val.mean_err,
     }
@@ -406,6 +451,38 @@ mod tests {
         }
         assert!(validation_can_matter(Some(&best), &good));
         assert!(validation_can_matter(None, &near));
+    }
+
+    #[test]
+    fn select_precise_ranks_the_papers_precision_before_the_cost() {
+        // Within 0.1 and 1° but not 0.01 and 0.5°, faster; and precise, slower.
+        let loose = flight("landed", 100.05, 45.6, 115.0, 3.0);
+        let precise = flight("landed", 100.004, 45.3, 116.0, 3.5);
+        let set = |f: &Flight, n: usize| {
+            let mut v = vec![Some(f.clone()); n];
+            v.extend(vec![Some(loose.clone()); 4 - n]);
+            ValidationSummary::of(&v)
+        };
+        assert_eq!(set(&precise, 3).within_0_01_0_5deg, 3);
+        assert_eq!(set(&precise, 0).within_0_01_0_5deg, 0);
+        let sc = |val: &ValidationSummary, p| score_selected(&precise, val, None, false, p);
+        // Without the flag the cost decides (precise_misses stays 0) …
+        assert!(sc(&set(&precise, 0), false) < sc(&set(&precise, 4), false));
+        assert_eq!(sc(&set(&precise, 0), false).precise_misses, 0);
+        // … with it, more flights at the paper's precision win, then the cost.
+        assert!(sc(&set(&precise, 4), true) < sc(&set(&precise, 3), true));
+        assert!(sc(&set(&precise, 3), true) < sc(&set(&precise, 0), true));
+        assert_eq!(sc(&set(&precise, 3), true).precise_misses, 1);
+        // The tolerance 1 and 5° and the origin flight still come first.
+        let short = flight("landed", 98.0, 45.0, 100.0, 1.0);
+        let mut with_miss = vec![Some(precise.clone()); 3];
+        with_miss.push(Some(short));
+        let with_miss = ValidationSummary::of(&with_miss);
+        assert!(sc(&set(&precise, 0), true) < sc(&with_miss, true));
+        let off = flight("landed", 100.3, 45.0, 110.0, 1.0);
+        let s_off = score_selected(&off, &set(&precise, 4), None, false, true);
+        assert!(sc(&set(&precise, 0), true) < s_off);
+        assert!(best_leaves_origin_only(Some(&sc(&set(&precise, 0), true))));
     }
 
     #[test]

@@ -10,7 +10,7 @@ use crate::common::csvlog::{EvalRow, Log};
 use crate::common::evaluate::{metadata, ActorNet};
 use crate::common::sensors::{SensorPilot, SensorSpec};
 use crate::common::validation::{
-    best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_confirmed,
+    best_leaves_origin_only, confirmation_set, fly_set_with, needs_confirmation, score_selected,
     validation_can_matter, validation_set, ValidationStart, ValidationSummary,
 };
 use crate::common::{AlgoConfig, Algorithm, EpisodeSummary, TrainError};
@@ -230,7 +230,7 @@ impl Evaluator {
             None
         };
         evals.write(&EvalRow::of(s, clock.wall(), &f, &val).with_confirmation(conf.as_ref()))?;
-        let sc = score_confirmed(&f, &val, conf.as_ref(), self.energy);
+        let sc = score_selected(&f, &val, conf.as_ref(), self.energy, info.select_precise);
         if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
             if info.keep_best {
                 algo.save(best)?;
