@@ -29,6 +29,11 @@ run() {
 # optimum's 13 turns do not fit: see results/oc/README.md).
 run results/oc/energy-tmax131 oc --objective energy --t-max 131 --turns 11 --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy-tmax131
 run results/oc/energy-tmax137 oc --objective energy --t-max 137 --turns 11 --compare results/oc/policies/energy-b0.1-r200.policy --out results/oc/energy-tmax137
+# The optima at the policies' own T (issue 41): the committed energy policy's
+# 134.32 and the gamma = 1 attempt's 146.11 (results/optimum).
+run results/oc/energy-tmax134 oc --objective energy --t-max 134.32 --turns 11 --compare policies/energy-b0.1-r200.policy --out results/oc/energy-tmax134
+run results/oc/energy-tmax146 oc --objective energy --t-max 146.11 --guess results/oc/energy/trajectory.csv.gz --compare results/optimum/attempts/energy-g1-precision/energy-g1.policy --out results/oc/energy-tmax146
+rm -f results/oc/energy-tmax134/{trajectory.csv,compare.svg} results/oc/energy-tmax146/{trajectory.csv,compare.svg}
 robust() {
   echo "glider oc --robustness --compare $2 --out $1" > "$1/robustness-command.txt"
   "$g" --force oc --robustness --compare "$2" --out "$1" > "$1/robustness.txt"

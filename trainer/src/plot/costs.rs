@@ -203,18 +203,76 @@ impl Figure for Costs<'_> {
             });
         }
         let font = ("sans-serif", 14).into_font();
+        // Label boxes placed so far (pixels), starting with every marker, so
+        // that no label covers a point or another label.
+        let mut taken: Vec<Rect> = self
+            .points
+            .iter()
+            .map(|p| {
+                let (x, y) = ch.backend_coord(&(p.t, p.e));
+                Rect::around(x, y, 7)
+            })
+            .collect();
+        let mut place =
+            |(x, y): (i32, i32), text: &str, prefer_left: bool| -> Result<(i32, i32), String> {
+                let (w, h) = root
+                    .estimate_text_size(text, &TextStyle::from(font.clone()))
+                    .map_err(msg)?;
+                let (w, h) = (w as i32, h as i32);
+                // Candidate top-left corners: beside the point (left first for
+                // the optima, whose line rises to the left), then stepped away
+                // from it vertically.
+                let mut cands = Vec::new();
+                for k in 0..8 {
+                    let dy = k * (h + 2);
+                    let sides: [(i32, i32); 4] = [
+                        (x - 9 - w, y + 7 + dy),
+                        (x + 11, y - h / 2 - dy),
+                        (x + 11, y + 7 + dy),
+                        (x - 9 - w, y - 7 - h - dy),
+                    ];
+                    if prefer_left {
+                        cands.extend(sides);
+                    } else {
+                        cands.extend([sides[1], sides[2], sides[3], sides[0]]);
+                    }
+                }
+                let (px, py) = root.dim_in_pixel();
+                let inside =
+                    |r: &Rect| r.x0 >= 0 && r.y0 >= 0 && r.x1 <= px as i32 && r.y1 <= py as i32;
+                let pick = cands
+                    .iter()
+                    .map(|&(cx, cy)| Rect {
+                        x0: cx,
+                        y0: cy,
+                        x1: cx + w,
+                        y1: cy + h,
+                    })
+                    .find(|r| inside(r) && !taken.iter().any(|t| t.overlaps(r)))
+                    .unwrap_or(Rect {
+                        x0: cands[0].0,
+                        y0: cands[0].1,
+                        x1: cands[0].0 + w,
+                        y1: cands[0].1 + h,
+                    });
+                taken.push(pick);
+                Ok((pick.x0 - x, pick.y0 - y))
+            };
         for p in &optima {
             ch.draw_series(std::iter::once(Circle::new((p.t, p.e), 5, blue.filled())))
                 .map_err(msg)?;
-            // Below and to the left of the point: the line rises to the left.
+        }
+        for p in &optima {
+            let text = format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e);
+            let off = place(ch.backend_coord(&(p.t, p.e)), &text, true)?;
             ch.draw_series(std::iter::once(
                 EmptyElement::at((p.t, p.e))
                     + Text::new(
-                        format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e),
-                        (-9, 7),
+                        text,
+                        off,
                         font.clone()
                             .color(&blue)
-                            .pos(Pos::new(HPos::Right, VPos::Top)),
+                            .pos(Pos::new(HPos::Left, VPos::Top)),
                     ),
             ))
             .map_err(msg)?;
@@ -237,14 +295,22 @@ impl Figure for Costs<'_> {
                     .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, red.filled()));
                 first = false;
             }
+        }
+        for p in self
+            .points
+            .iter()
+            .filter(|p| p.source == CostSource::Policy)
+        {
+            let text = format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e);
+            let off = place(ch.backend_coord(&(p.t, p.e)), &text, false)?;
             ch.draw_series(std::iter::once(
                 EmptyElement::at((p.t, p.e))
                     + Text::new(
-                        format!("{} (T {:.1}, E {:.3})", p.label, p.t, p.e),
-                        (11, 0),
+                        text,
+                        off,
                         font.clone()
                             .color(&red)
-                            .pos(Pos::new(HPos::Left, VPos::Center)),
+                            .pos(Pos::new(HPos::Left, VPos::Top)),
                     ),
             ))
             .map_err(msg)?;
@@ -257,6 +323,31 @@ impl Figure for Costs<'_> {
             .draw()
             .map_err(msg)?;
         Ok(())
+    }
+}
+
+/// A label's or a marker's box in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Rect {
+    x0: i32,
+    y0: i32,
+    x1: i32,
+    y1: i32,
+}
+
+impl Rect {
+    /// The square of half-width `r` around (x, y).
+    fn around(x: i32, y: i32, r: i32) -> Self {
+        Self {
+            x0: x - r,
+            y0: y - r,
+            x1: x + r,
+            y1: y + r,
+        }
+    }
+
+    fn overlaps(&self, o: &Rect) -> bool {
+        self.x0 < o.x1 && o.x0 < self.x1 && self.y0 < o.y1 && o.y0 < self.y1
     }
 }
 
