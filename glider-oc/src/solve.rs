@@ -7,7 +7,7 @@ use super::hyper::Hyper;
 use super::ipopt::{self, Opt, Status};
 use super::nlp::Shooting;
 use glider_core::integrator::MAX_SUBSTEPS;
-use glider_core::{origin_start, Objective, ParamError, Params};
+use glider_core::{Objective, ParamError, Params, State};
 use rand::{Rng, SeedableRng};
 use std::time::Instant;
 
@@ -78,6 +78,10 @@ pub struct OcSpec {
     /// Land at this (x_T, θ_T) instead of (100, π/4 + 2πN) (for checks with
     /// a known answer; `turns` is then only a label).
     pub target: Option<(f64, f64)>,
+    /// The start state ([`glider_core::origin_start`], rest at the origin,
+    /// for the paper's task; another start of the training distribution for
+    /// a demonstration flight). The guess should start there too.
+    pub start: State<f64>,
 }
 
 /// Why `glider oc` failed.
@@ -187,7 +191,7 @@ fn base(spec: &OcSpec, params: Params<f64>, turns: i32, a: Vec<f64>, b: Vec<f64>
         a,
         b,
         p_bounds: (0.0, 0.0),
-        start: origin_start(),
+        start: spec.start,
         x_goal: spec.target.map_or(100.0, |t| t.0),
         theta_goal: spec.target.map_or(theta_goal(turns), |t| t.1),
         progress_every: spec.progress_every,

@@ -29,6 +29,7 @@ fn spec(objective: Objective, substeps: u32) -> OcSpec {
         continuation: None,
         guess_is_solution: false,
         target: None,
+        start: glider_core::origin_start(),
     }
 }
 
@@ -54,6 +55,34 @@ fn known_answer_passive_fall_is_found_from_a_torqued_guess() {
         sol.t,
         passive.duration()
     );
+}
+
+/// The same known answer from another start: the passive broadside fall
+/// from x0 = 5 lands at x = 5 (the ground is flat there), so the energy
+/// optimum from that start, landing there, is again τ ≡ 0 — found from a
+/// torqued guess shifted to the start.
+#[test]
+fn known_answer_from_another_start() {
+    let params = Params::new(0.1, 200.0).unwrap();
+    let substeps = 10;
+    let (passive, _) = constant_torque_flight(&params, 0.0, 0.5, substeps, 500.0).unwrap();
+    let (mut guess, _) = constant_torque_flight(&params, 0.05, 0.5, substeps, 500.0).unwrap();
+    for st in &mut guess.states {
+        st.x += 5.0;
+    }
+    let mut s = spec(Objective::Energy, substeps);
+    s.start = State {
+        x: 5.0,
+        ..State::default()
+    };
+    s.target = Some((5.0, 0.0));
+    let (sol, _) = solve(&s, &guess).expect("converges");
+    assert!(sol.status.solved(), "{}", sol.status.name());
+    assert!(sol.e < 1e-9, "E = {}", sol.e);
+    let sh = &sol.shooting;
+    assert_eq!(sh.state(&sol.x, 0).x, 5.0);
+    assert!((sh.state(&sol.x, sh.intervals()).x - 5.0).abs() < 1e-8);
+    assert!((sol.t - passive.duration()).abs() < 1e-6, "T = {}", sol.t);
 }
 
 fn small_problem(objective: Objective, scaled: bool) -> (Shooting, Vec<f64>) {

@@ -24,6 +24,15 @@ pub struct OcArgs {
     /// Upper bound on the landing time T (default: free).
     #[arg(long, allow_negative_numbers = true)]
     pub t_max: Option<f64>,
+    /// Start position x0 (the body at rest at height 0, as `glider eval
+    /// --x0`): the optimum from another start, e.g. of the training
+    /// distribution (x0 in [−10, 10]). The --guess and --compare policies
+    /// fly from the same start.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub x0: f64,
+    /// Start angle θ0 in radians (as `glider eval --theta0`).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub theta0: f64,
     /// Control interval Δt: the torque is constant on this grid.
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub interval: f64,
@@ -126,6 +135,12 @@ mod with_ipopt {
         objective: &'static str,
         beta: f64,
         rho: f64,
+        /// The start (x0, θ0 in radians; absent from summaries of the
+        /// origin start, as before the option).
+        #[serde(skip_serializing_if = "is_zero")]
+        x0: f64,
+        #[serde(skip_serializing_if = "is_zero")]
+        theta0: f64,
         #[serde(rename = "T")]
         t: f64,
         #[serde(rename = "E")]
@@ -167,9 +182,14 @@ mod with_ipopt {
         theta_t_deg: f64,
     }
 
-    fn policy_flight(path: &Path) -> Result<Flight> {
+    #[allow(clippy::trivially_copy_pass_by_ref)]
+    fn is_zero(v: &f64) -> bool {
+        *v == 0.0
+    }
+
+    fn policy_flight(path: &Path, x0: f64, theta0: f64) -> Result<Flight> {
         let bytes = read_policy(path)?;
-        fly(bytes.as_bytes(), 0.0, 0.0, Precision::F64)
+        fly(bytes.as_bytes(), x0, theta0, Precision::F64)
             .with_context(|| format!("flying {}", path.display()))
     }
 
@@ -200,9 +220,29 @@ mod with_ipopt {
         };
         let objective = a.objective;
         let params = Params::new(a.beta, a.rho)?;
-        let compare = a.compare.as_deref().map(policy_flight).transpose()?;
+        if !(a.x0.is_finite()
+            && a.x0.abs() <= 50.0
+            && a.theta0.is_finite()
+            && a.theta0.abs() <= 10.0)
+        {
+            anyhow::bail!(
+                "--x0 must be finite within ±50 and --theta0 within ±10 rad, got {} and {}",
+                a.x0,
+                a.theta0
+            );
+        }
+        let compare = a
+            .compare
+            .as_deref()
+            .map(|p| policy_flight(p, a.x0, a.theta0))
+            .transpose()?;
         let guess = match (&a.guess, &compare) {
             (Some(p), _) if p.as_os_str() == "constant" => {
+                anyhow::ensure!(
+                    a.x0 == 0.0 && a.theta0 == 0.0,
+                    "--guess constant flies from the origin: with --x0/--theta0 pass a policy \
+                     (flown from that start) or a trajectory.csv as the guess"
+                );
                 best_constant_torque(&params, 100.0, a.interval.max(1e-3), a.substeps, 1000.0)
             }
             (Some(p), _)
@@ -218,7 +258,7 @@ mod with_ipopt {
                     format!("{}: not a `glider oc` trajectory.csv", p.display())
                 })?)
             }
-            (Some(p), _) => Reference::from_rows(&policy_flight(p)?.rows),
+            (Some(p), _) => Reference::from_rows(&policy_flight(p, a.x0, a.theta0)?.rows),
             (None, Some(f)) => Reference::from_rows(&f.rows),
             (None, None) => anyhow::bail!(
                 "glider oc needs an initial guess that lands near x = 100: pass --compare POLICY \
@@ -258,6 +298,11 @@ mod with_ipopt {
                 .as_ref()
                 .is_some_and(|p| p.extension().is_some_and(|e| e == "csv")),
             target: None,
+            start: glider_core::State {
+                x: a.x0,
+                theta: a.theta0,
+                ..glider_core::State::default()
+            },
         };
         let (sol, log) = solve(&spec, &guess)?;
         let sh = &sol.shooting;
@@ -266,8 +311,8 @@ mod with_ipopt {
         let replay = simulate::<f64>(&SimSpec {
             beta: a.beta,
             rho: a.rho,
-            x0: 0.0,
-            theta0: 0.0,
+            x0: a.x0,
+            theta0: a.theta0,
             schedule: Schedule(torques.clone()),
             substeps: a.substeps,
             unbounded: false,
@@ -289,6 +334,8 @@ mod with_ipopt {
             objective: objective.name(),
             beta: a.beta,
             rho: a.rho,
+            x0: a.x0,
+            theta0: a.theta0,
             t: sol.t,
             e: sol.e,
             turns: sol.turns,
@@ -489,9 +536,16 @@ fn better_earlier(dir: &std::path::Path, new: &serde_json::Value) -> Option<Stri
     let text = trainer::fsio::read_text(&dir.join("summary.json"), trainer::fsio::MAX_CONFIG_BYTES)
         .ok()?;
     let old: serde_json::Value = serde_json::from_str(&text).ok()?;
+    // The start: absent means the origin (summaries from before --x0).
+    let start = |v: &serde_json::Value, k: &str| {
+        v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0)
+    };
     let same = ["objective", "beta", "rho", "interval", "substeps", "t_max"]
         .iter()
-        .all(|k| old.get(k) == new.get(k));
+        .all(|k| old.get(k) == new.get(k))
+        && ["x0", "theta0"]
+            .iter()
+            .all(|k| start(&old, k) == start(new, k));
     let solved = matches!(
         old.get("status")?.as_str()?,
         "Solve_Succeeded" | "Solved_To_Acceptable_Level"
