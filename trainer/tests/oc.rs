@@ -143,7 +143,10 @@ fn bad_input_gives_one_error_line_and_exit_2() {
     refused(&["--starts", "0", "--guess", "constant"], "--starts");
     refused(&["--x0", "NaN", "--guess", "constant"], "--x0");
     refused(&["--theta0", "40", "--guess", "constant"], "--theta0");
-    refused(&["--x0", "3", "--guess", "constant"], "--guess constant flies from the origin");
+    refused(
+        &["--x0", "3", "--guess", "constant"],
+        "--guess constant flies from the origin",
+    );
     // The target is out of reach in 30 time units: IPOPT proves the
     // scaled-grid problem infeasible (about 250 iterations, seconds).
     let policy = concat!(

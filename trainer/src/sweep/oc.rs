@@ -22,8 +22,18 @@
 //! is one, is always `--compare`d, so its summary holds the policy's T and
 //! E. `glider oc --turns auto` walks over the turn
 //! counts from the guess's and keeps the best valid solution, and never
-//! replaces a better earlier one in its directory. The sweep talks to
-//! `glider oc` through its command line only, as it does to `glider train`.
+//! replaces a better earlier one in its directory.
+//!
+//! A solve that fails from the policy's flight (a heavy body's many-turn
+//! flight leads IPOPT's scaled-grid phase to its iteration limit on every
+//! turn count) is tried once more from the **nearest solved optimum** of the
+//! same objective ([`neighbour`]: the least |ln I − ln I'| with I = β·ρ*,
+//! then |ln β − ln β'|; a bounded problem's own body's free optimum first),
+//! its `trajectory.csv` as the guess, so that the θ_T continuation walks
+//! from a converged flight of a similar body — a continuation in I. That
+//! fallback is recorded in `oc/NAME.fallback.json` (its guess and the first
+//! solve's error) and in the log. The sweep talks to `glider oc` through
+//! its command line only, as it does to `glider train`.
 
 use super::cell::{last_error, state, take_lock, CellState};
 use super::plan::{Objective, Plan};
@@ -37,6 +47,9 @@ use std::process::{Command, Stdio};
 
 /// The sweep's optimal-control directory, inside the sweep directory.
 pub const OC_DIR: &str = "oc";
+/// A problem's record of a solve that needed the neighbour's guess
+/// (`oc/NAME.fallback.json`).
+pub const FALLBACK_SUFFIX: &str = ".fallback.json";
 /// A problem's record of a failed solve, beside its directory
 /// (`oc/NAME.failed.json`).
 pub const FAILED_SUFFIX: &str = ".failed.json";
@@ -306,16 +319,16 @@ pub fn solve_all(
 ) -> Result<OcReport, SweepError> {
     let root = dir.join(OC_DIR);
     std::fs::create_dir_all(&root).map_err(|e| SweepError::io(&root, e))?;
-    let all = problems(dir, plan);
+    let all_problems = problems(dir, plan);
     let todo: Vec<OcProblem> = match o.index {
-        Some(k) => vec![all.get(k).cloned().ok_or_else(|| {
+        Some(k) => vec![all_problems.get(k).cloned().ok_or_else(|| {
             SweepError::Invalid(format!(
                 "problem index {k} is out of range: the plan has {} problems (0 … {})",
-                all.len(),
-                all.len().saturating_sub(1)
+                all_problems.len(),
+                all_problems.len().saturating_sub(1)
             ))
         })?],
-        None => all,
+        None => all_problems.clone(),
     };
     let mut r = OcReport {
         total: todo.len(),
@@ -338,7 +351,7 @@ pub fn solve_all(
             _ => {}
         }
         progress(k, todo.len(), &p.name);
-        match solve_one(dir, p, exe, o)? {
+        match solve_one(dir, p, &all_problems, exe, o)? {
             Ok(()) => r.solved.push(p.name.clone()),
             Err(why) => r.failed.push(format!("{}: {why}", p.name)),
         }
@@ -346,10 +359,12 @@ pub fn solve_all(
     Ok(r)
 }
 
-/// One solve of `p`: `Ok(Err(why))` for a solve that failed (recorded).
+/// One solve of `p` (then, if it fails, one from its [`neighbour`]'s
+/// optimum): `Ok(Err(why))` for a solve that failed (recorded).
 fn solve_one(
     dir: &Path,
     p: &OcProblem,
+    all: &[OcProblem],
     exe: &Path,
     o: &OcOptions,
 ) -> Result<Result<(), String>, SweepError> {
@@ -361,30 +376,71 @@ fn solve_one(
         ));
     };
     let failed: PathBuf = root.join(format!("{}{FAILED_SUFFIX}", p.name));
+    // A retry of a problem that failed from its own guess goes straight to
+    // the neighbour's optimum, where there is one.
+    let failed_before = match oc_state(dir, &p.name) {
+        OcState::Failed { error, .. } => Some(error),
+        _ => None,
+    };
     if failed.exists() {
         std::fs::remove_file(&failed).map_err(|e| SweepError::io(&failed, e))?;
     }
-    let args = oc_args(p, o);
     let log_path = root.join(format!("{}.log", p.name));
-    let mut log = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .map_err(|e| SweepError::io(&log_path, e))?;
-    writeln!(log, "== glider {}", args.join(" ")).map_err(|e| SweepError::io(&log_path, e))?;
-    let err_log = log.try_clone().map_err(|e| SweepError::io(&log_path, e))?;
-    let status = Command::new(exe)
-        .args(&args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(log)
-        .stderr(err_log)
-        .status()
-        .map_err(|e| SweepError::Invalid(format!("cannot start {}: {e}", exe.display())))?;
-    if status.success() && oc_state(dir, &p.name) == OcState::Solved {
-        return Ok(Ok(()));
+    let run = |args: &[String]| -> Result<std::process::ExitStatus, SweepError> {
+        let mut log = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+            .map_err(|e| SweepError::io(&log_path, e))?;
+        writeln!(log, "== glider {}", args.join(" ")).map_err(|e| SweepError::io(&log_path, e))?;
+        let err_log = log.try_clone().map_err(|e| SweepError::io(&log_path, e))?;
+        Command::new(exe)
+            .args(args)
+            .current_dir(dir)
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(err_log)
+            .status()
+            .map_err(|e| SweepError::Invalid(format!("cannot start {}: {e}", exe.display())))
+    };
+    let near = neighbour(dir, all, p);
+    let mut first_error = failed_before.clone().filter(|_| near.is_some());
+    let mut status = None;
+    if first_error.is_none() {
+        let s = run(&oc_args(p, o))?;
+        if s.success() && oc_state(dir, &p.name) == OcState::Solved {
+            return Ok(Ok(()));
+        }
+        first_error = Some(last_error(&log_path));
+        status = Some(s);
     }
-    let (exit_code, error) = (status.code().unwrap_or(-1), last_error(&log_path));
+    if let (Some((name, traj)), Some(first_error)) = (near, first_error) {
+        let mut args = oc_args(p, o);
+        // The neighbour's flight replaces the problem's own guess (its own
+        // policy stays --compare'd).
+        if let Some(i) = args.iter().position(|a| a == "--guess") {
+            args.drain(i..i + 2);
+        }
+        let out = args.len() - 2;
+        args.splice(out..out, ["--guess".to_string(), traj.clone()]);
+        let s = run(&args)?;
+        let solved = s.success() && oc_state(dir, &p.name) == OcState::Solved;
+        status = Some(s);
+        if solved {
+            let fb = Fallback {
+                guess: traj,
+                neighbour: name,
+                first_error,
+            };
+            let path = root.join(format!("{}{FALLBACK_SUFFIX}", p.name));
+            let text = serde_json::to_string_pretty(&fb).unwrap_or_default() + "\n";
+            crate::fsio::write_atomic(&path, text.as_bytes())
+                .map_err(|e| SweepError::io(&path, e))?;
+            return Ok(Ok(()));
+        }
+    }
+    let exit_code = status.and_then(|s| s.code()).unwrap_or(-1);
+    let error = last_error(&log_path);
     let st = OcState::Failed {
         exit_code,
         error: error.clone(),
@@ -415,6 +471,10 @@ pub struct OcResult {
     pub status: String,
     /// The bound on T, if any.
     pub t_max: Option<f64>,
+    /// The neighbour problem whose optimum was the guess, where the solve
+    /// from the problem's own guess failed ([`Fallback`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub guess_from: Option<String>,
 }
 
 impl OcResult {
@@ -441,5 +501,142 @@ pub fn read_result(dir: &Path, name: &str) -> Option<OcResult> {
         turns: v["turns"].as_i64()?,
         status: v["status"].as_str()?.to_string(),
         t_max: v["t_max"].as_f64(),
+        guess_from: read_fallback(dir, name).map(|f| f.neighbour),
     })
+}
+
+/// What `oc/NAME.fallback.json` records: the solve from the problem's own
+/// guess failed, the one from a neighbour's optimum did not.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Fallback {
+    /// The guess the problem was solved from (relative to the sweep
+    /// directory): a neighbour's `trajectory.csv`.
+    pub guess: String,
+    /// The neighbour problem.
+    pub neighbour: String,
+    /// The first solve's last `error:` line.
+    pub first_error: String,
+}
+
+/// The fallback record of problem `name`, if it was solved from a
+/// neighbour's optimum.
+pub fn read_fallback(dir: &Path, name: &str) -> Option<Fallback> {
+    let p = dir.join(OC_DIR).join(format!("{name}{FALLBACK_SUFFIX}"));
+    serde_json::from_str(&read_text(&p, MAX_CONFIG_BYTES).ok()?).ok()
+}
+
+/// The nearest solved optimum to `p` among the free problems of the same
+/// objective in `all` whose directory in `dir` holds a converged solution
+/// with its `trajectory.csv`: the least |ln I − ln I'| (I = β·ρ*), then
+/// |ln β − ln β'|, then the first in plan order; never `p` itself. Returns
+/// the neighbour's name and the path of its trajectory (relative to `dir`).
+pub fn neighbour(dir: &Path, all: &[OcProblem], p: &OcProblem) -> Option<(String, String)> {
+    let ln_i = |q: &OcProblem| (q.beta * q.rho).ln();
+    let key = |q: &OcProblem| ((ln_i(q) - ln_i(p)).abs(), (q.beta.ln() - p.beta.ln()).abs());
+    all.iter()
+        .filter(|q| q.objective == p.objective && q.t_max.is_none() && q.cell.is_none())
+        .filter(|q| q.name != p.name)
+        .filter(|q| read_result(dir, &q.name).is_some_and(|r| r.valid()))
+        .filter(|q| {
+            dir.join(OC_DIR)
+                .join(&q.name)
+                .join("trajectory.csv")
+                .is_file()
+        })
+        .min_by(|a, b| {
+            key(a)
+                .partial_cmp(&key(b))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .map(|q| {
+            (
+                q.name.clone(),
+                format!("{OC_DIR}/{}/trajectory.csv", q.name),
+            )
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn problem(objective: Objective, beta: f64, rho: f64, t_max: Option<f64>) -> OcProblem {
+        OcProblem {
+            name: if t_max.is_some() {
+                format!("cell-{beta}-{rho}-at-T")
+            } else {
+                free_name(objective, beta, rho)
+            },
+            objective,
+            beta,
+            rho,
+            t_max,
+            cell: t_max.map(|_| 0),
+            guess: Guess::Constant,
+            compare: None,
+        }
+    }
+
+    fn solved(dir: &Path, name: &str, status: &str, trajectory: bool) {
+        let d = dir.join(OC_DIR).join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        let s = serde_json::json!({"T": 150.0, "E": 1.0, "turns": 12, "status": status});
+        std::fs::write(d.join("summary.json"), s.to_string()).unwrap();
+        if trajectory {
+            std::fs::write(d.join("trajectory.csv"), "t,x\n").unwrap();
+        }
+    }
+
+    #[test]
+    fn the_neighbour_is_the_nearest_converged_optimum_in_i_then_beta() {
+        let dir = std::env::temp_dir().join(format!("glider-oc-neighbour-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let e = Objective::Energy;
+        // I = 40 (the failing one), and candidates at I = 40, 20, 80.
+        let p = problem(e, 0.2, 200.0, None);
+        let same_i = problem(e, 0.1, 400.0, None);
+        let same_i_far_beta = problem(e, 0.025, 1600.0, None);
+        let lighter = problem(e, 0.1, 200.0, None);
+        let time_same_i = problem(Objective::Time, 0.1, 400.0, None);
+        let unconverged = problem(e, 0.4, 100.0, None);
+        let all = vec![
+            lighter.clone(),
+            same_i_far_beta.clone(),
+            p.clone(),
+            same_i.clone(),
+            time_same_i.clone(),
+            unconverged.clone(),
+        ];
+        assert_eq!(neighbour(&dir, &all, &p), None, "nothing solved yet");
+        solved(&dir, &lighter.name, "Solve_Succeeded", true);
+        solved(&dir, &time_same_i.name, "Solve_Succeeded", true);
+        solved(&dir, &unconverged.name, "Maximum_Iterations_Exceeded", true);
+        // Only the lighter body qualifies (the time optimum is another
+        // objective, the same-I energy one did not converge).
+        let n = neighbour(&dir, &all, &p).unwrap();
+        assert_eq!(n.0, lighter.name);
+        assert_eq!(n.1, format!("oc/{}/trajectory.csv", lighter.name));
+        // Equal I: the nearer β wins over the farther one, whatever the order.
+        solved(&dir, &same_i_far_beta.name, "Solve_Succeeded", true);
+        assert_eq!(neighbour(&dir, &all, &p).unwrap().0, same_i_far_beta.name);
+        solved(&dir, &same_i.name, "Solved_To_Acceptable_Level", false);
+        assert_eq!(
+            neighbour(&dir, &all, &p).unwrap().0,
+            same_i_far_beta.name,
+            "a solution without its trajectory is no guess"
+        );
+        std::fs::write(
+            dir.join(OC_DIR).join(&same_i.name).join("trajectory.csv"),
+            "t\n",
+        )
+        .unwrap();
+        assert_eq!(neighbour(&dir, &all, &p).unwrap().0, same_i.name);
+        // Never the problem itself; a bounded problem takes its own body's
+        // free optimum first.
+        solved(&dir, &p.name, "Solve_Succeeded", true);
+        assert_eq!(neighbour(&dir, &all, &p).unwrap().0, same_i.name);
+        let at_t = problem(e, 0.2, 200.0, Some(140.0));
+        assert_eq!(neighbour(&dir, &all, &at_t).unwrap().0, p.name);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
