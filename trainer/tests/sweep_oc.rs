@@ -50,6 +50,13 @@ fn two_cell_plan(name: &str, finished: bool) -> PathBuf {
     dir
 }
 
+/// Writes `json` as the `summary.json` of an optimal-control problem
+/// directory `problem` (created).
+fn oc_summary(problem: &Path, json: &str) {
+    std::fs::create_dir_all(problem).unwrap();
+    std::fs::write(problem.join("summary.json"), json).unwrap();
+}
+
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
@@ -144,13 +151,10 @@ fn collect_sets_each_cell_beside_its_optimum_or_says_why_not() {
         r#"{"status": "failed", "exit_code": 2, "error": "error: no N converged (Maximum_Iterations_Exceeded)"}"#,
     )
     .unwrap();
-    let at_t = oc.join("001-energy-b0.1-r200-s1-at-T");
-    std::fs::create_dir_all(&at_t).unwrap();
-    std::fs::write(
-        at_t.join("summary.json"),
+    oc_summary(
+        &oc.join("001-energy-b0.1-r200-s1-at-T"),
         r#"{"T": 130.0, "E": 0.9, "turns": 11, "status": "Maximum_Iterations_Exceeded", "t_max": 134.3}"#,
-    )
-    .unwrap();
+    );
     ok(&[
         "sweep",
         "collect",
@@ -214,13 +218,10 @@ fn a_policy_that_misses_the_landing_gets_no_ratio() {
         )
         .unwrap();
     }
-    let oc = dir.join("oc/time-b0.025-r25");
-    std::fs::create_dir_all(&oc).unwrap();
-    std::fs::write(
-        oc.join("summary.json"),
+    oc_summary(
+        &dir.join("oc/time-b0.025-r25"),
         r#"{"T": 78.0, "E": 14.4, "turns": 5, "status": "Solve_Succeeded", "t_max": null}"#,
-    )
-    .unwrap();
+    );
     ok(&["sweep", "collect", "--dir", &d, "--held-out-flights", "0"]);
     let j = summary(&dir);
     let c = &j["cells"][0];
