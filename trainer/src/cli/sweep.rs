@@ -431,6 +431,7 @@ fn oc_cmd(a: OcArgs) -> Result<()> {
                 Guess::SamePolicy(f) => format!("policy {f}"),
                 Guess::OtherPolicy(f) => format!("other objective's policy {f}"),
                 Guess::Constant => "constant torque".into(),
+                Guess::Solution(f) => format!("earlier optimum {f}"),
             };
             let st = match oc_state(&a.dir, &p.name) {
                 _ if p.cell.is_some() && p.t_max.is_none() => "waits for its cell's policy".into(),

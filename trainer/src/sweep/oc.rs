@@ -71,6 +71,8 @@ pub enum Guess {
     OtherPolicy(String),
     /// The constant torque that lands nearest x = 100.
     Constant,
+    /// An earlier optimum's `trajectory.csv` (a [`neighbour`]'s).
+    Solution(String),
 }
 
 /// One optimal-control problem of the sweep.
@@ -262,7 +264,7 @@ pub fn oc_args(p: &OcProblem, o: &OcOptions) -> Vec<String> {
     // Without --guess, glider oc starts from the --compare'd policy.
     match &p.guess {
         Guess::SamePolicy(_) => {}
-        Guess::OtherPolicy(f) => a.extend(["--guess".into(), f.clone()]),
+        Guess::OtherPolicy(f) | Guess::Solution(f) => a.extend(["--guess".into(), f.clone()]),
         Guess::Constant => a.extend(["--guess".into(), "constant".into()]),
     }
     if let Some(c) = p.compare.as_ref().or(match &p.guess {
@@ -415,15 +417,17 @@ fn solve_one(
         status = Some(s);
     }
     if let (Some((name, traj)), Some(first_error)) = (near, first_error) {
-        let mut args = oc_args(p, o);
         // The neighbour's flight replaces the problem's own guess (its own
         // policy stays --compare'd).
-        if let Some(i) = args.iter().position(|a| a == "--guess") {
-            args.drain(i..i + 2);
-        }
-        let out = args.len() - 2;
-        args.splice(out..out, ["--guess".to_string(), traj.clone()]);
-        let s = run(&args)?;
+        let from_neighbour = OcProblem {
+            guess: Guess::Solution(traj.clone()),
+            compare: p.compare.clone().or(match &p.guess {
+                Guess::SamePolicy(f) => Some(f.clone()),
+                _ => None,
+            }),
+            ..p.clone()
+        };
+        let s = run(&oc_args(&from_neighbour, o))?;
         let solved = s.success() && oc_state(dir, &p.name) == OcState::Solved;
         status = Some(s);
         if solved {
