@@ -16,6 +16,7 @@ pub mod common;
 pub mod export;
 pub mod flight;
 pub mod fsio;
+pub mod imitate;
 #[cfg(feature = "oc")]
 pub mod oc;
 pub mod plot;

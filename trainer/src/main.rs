@@ -23,6 +23,8 @@ enum Command {
     Plot(cli::plot::PlotArgs),
     /// Train a policy with Racer / ReF-ER and export it.
     Train(cli::train::TrainArgs),
+    /// Clone optimal-control solutions (`glider oc`) into a policy file (behaviour cloning).
+    Imitate(cli::imitate::ImitateArgs),
     /// Fly a policy file deterministically and report x_T, θ_T, T, E.
     Eval(cli::eval::EvalArgs),
     /// Summarise training runs: time to the figure, learning curves.
@@ -75,6 +77,7 @@ fn main() {
         Command::Plot(a) => cli::plot::run(a),
         Command::Train(a) => cli::train::run(a),
         Command::Eval(a) => cli::eval::run(a),
+        Command::Imitate(a) => cli::imitate::run(a),
         Command::Study(a) => cli::study::run(a),
         Command::Robustness(a) => cli::robustness::run_cli(a),
         Command::Oc(a) => cli::oc::run(a),

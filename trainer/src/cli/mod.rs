@@ -2,6 +2,7 @@
 pub mod eval;
 pub mod export;
 pub mod hil;
+pub mod imitate;
 pub mod oc;
 pub mod plot;
 pub mod robustness;

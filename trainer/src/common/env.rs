@@ -94,10 +94,28 @@ impl TrainingFlight {
         rng: &mut G,
     ) -> Result<Self, TrainError> {
         let params: Params<f64> = crate::common::randomize::episode_body(cfg, episode)?;
-        let shared = cfg.shared();
-        let task: TaskConfig<f64> = shared.task();
         let u: [f64; 4] = std::array::from_fn(|_| rng.gen());
         let start = training_start(u);
+        Self::from_state(cfg, params, start, rng)
+    }
+
+    /// A training flight of the body `params` from `start` (the rest as
+    /// [`TrainingFlight::start`]: the run's task and reward; with sensors,
+    /// their seed and the initial estimate's error are drawn from `rng`).
+    /// `glider imitate` replays demonstrations through it, so that their
+    /// observations are the ones a training episode would see.
+    ///
+    /// # Errors
+    /// [`TrainError::Param`] for an invalid estimator body,
+    /// [`TrainError::Episode`] for a refused start.
+    pub fn from_state<C: AlgoConfig, G: Rng>(
+        cfg: &C,
+        params: Params<f64>,
+        start: State<f64>,
+        rng: &mut G,
+    ) -> Result<Self, TrainError> {
+        let shared = cfg.shared();
+        let task: TaskConfig<f64> = shared.task();
         let ep = Episode::new(params, task, start).map_err(TrainError::Episode)?;
         let sensors = match &shared.sensors {
             Some(spec) => {

@@ -216,7 +216,7 @@ pub fn pick_threads(rates: &[f64]) -> usize {
     best
 }
 
-mod eval;
+pub mod eval;
 use eval::Evaluator;
 pub use eval::{actor_net, evaluate, fly_evaluation, fly_origin, fly_summary};
 

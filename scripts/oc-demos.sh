@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Optimal-control demonstrations for `glider imitate`: `glider oc` solutions
+# from COUNT starts of the training distribution's (x0, theta0) (the body at
+# rest: u = v = 0), spread evenly by a Kronecker sequence, each warm-started
+# from the origin's optimum. Resumable: a start whose DIR/kNN/summary.json
+# exists is skipped. Needs a `--features oc` build of glider.
+#
+#   scripts/oc-demos.sh GLIDER OBJECTIVE COUNT DIR [JOBS] [GUESS]
+#
+# e.g. scripts/oc-demos.sh target/release/glider energy 16 demos/energy 2 results/oc/energy/trajectory.csv.gz
+set -euo pipefail
+if [ $# -lt 4 ]; then
+    sed -n 2,10p "$0" >&2
+    exit 2
+fi
+glider=$1 objective=$2 count=$3 dir=$4 jobs=${5:-1}
+guess=${6:-results/oc/$objective/trajectory.csv.gz}
+[ -x "$glider" ] || { echo "oc-demos: $glider is not an executable" >&2; exit 2; }
+[ -e "$guess" ] || { echo "oc-demos: no guess $guess" >&2; exit 2; }
+mkdir -p "$dir"
+# k-th start: x0 = -10 + 20 frac(k a1), theta0 = -pi + 2 pi frac(k a2), with
+# a1, a2 the plastic-number constants of the R2 sequence.
+awk -v n="$count" 'BEGIN {
+    g = 1.32471795724474602596; a1 = 1 / g; a2 = 1 / (g * g); pi = atan2(0, -1)
+    for (k = 1; k <= n; k++) {
+        u1 = (0.5 + a1 * k) % 1; u2 = (0.5 + a2 * k) % 1
+        printf "%02d %.6f %.6f\n", k, -10 + 20 * u1, -pi + 2 * pi * u2
+    }
+}' | while read -r k x0 th0; do
+    out=$dir/k$k
+    if [ -e "$out/summary.json" ]; then continue; fi
+    rm -rf "$out"
+    echo "$glider oc --objective $objective --x0 $x0 --theta0 $th0 --guess $guess --out $out > $out.log 2>&1"
+done | xargs -P "$jobs" -I{} bash -c '{} || echo "oc-demos: failed: {}" >&2'
+echo "oc-demos: $(ls "$dir"/k*/summary.json 2>/dev/null | wc -l) of $count solved in $dir"
