@@ -122,6 +122,9 @@ pub struct ReplayCheck {
     pub x0: f64,
     /// Start angle θ0 (radians).
     pub theta0: f64,
+    /// Whether it starts in flight (y0, u0, v0 or w0 not zero: a state of
+    /// another flight, labelled by its optimum).
+    pub in_flight: bool,
     /// `glider oc`'s landing time and energy.
     pub oc_t: f64,
     /// `glider oc`'s energy.
@@ -163,6 +166,14 @@ struct OcSummary {
     x0: f64,
     #[serde(default)]
     theta0: f64,
+    #[serde(default)]
+    y0: f64,
+    #[serde(default)]
+    u0: f64,
+    #[serde(default)]
+    v0: f64,
+    #[serde(default)]
+    w0: f64,
     #[serde(rename = "T")]
     t: f64,
     #[serde(rename = "E")]
@@ -260,8 +271,11 @@ pub fn load_demo<C: AlgoConfig>(cfg: &C, dir: &Path) -> Result<Demo, ImitateErro
         .map_err(|e| mismatch(format!("body: {e:?}")))?;
     let start = State {
         x: s.x0,
+        y: s.y0,
         theta: s.theta0,
-        ..State::default()
+        u: s.u0,
+        v: s.v0,
+        w: s.w0,
     };
     let replay_err = |source| ImitateError::Replay {
         path: dir.to_path_buf(),
@@ -286,6 +300,7 @@ pub fn load_demo<C: AlgoConfig>(cfg: &C, dir: &Path) -> Result<Demo, ImitateErro
         dir: dir.display().to_string(),
         x0: s.x0,
         theta0: s.theta0,
+        in_flight: s.y0 != 0.0 || s.u0 != 0.0 || s.v0 != 0.0 || s.w0 != 0.0,
         oc_t: s.t,
         oc_e: s.e,
         turns: s.turns,

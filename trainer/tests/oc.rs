@@ -147,6 +147,17 @@ fn bad_input_gives_one_error_line_and_exit_2() {
         &["--x0", "3", "--guess", "constant"],
         "--guess constant flies from the origin",
     );
+    refused(
+        &["--x0", "10", "--y0", "-3", "--guess", "constant"],
+        "--guess constant flies from the origin",
+    );
+    refused(&["--x0", "100", "--guess", "constant"], "--x0");
+    refused(&["--w0", "20", "--guess", "constant"], "--u0, --v0, --w0");
+    refused(&["--y0", "-60", "--guess", "constant"], "--y0");
+    refused(
+        &["--x0", "10", "--y0", "-50", "--guess", "constant"],
+        "not above the ground",
+    );
     // The target is out of reach in 30 time units: IPOPT proves the
     // scaled-grid problem infeasible (about 250 iterations, seconds).
     let policy = concat!(
@@ -238,4 +249,114 @@ fn sweep_oc_solves_a_small_grid_and_collect_reads_it() {
         "{energy}"
     );
     assert_eq!(j["oc_valid"], 1);
+}
+
+/// Bellman's principle on the energy optimum from the origin (committed in
+/// results/oc/energy): from the state of its flight at t = 130 (a start in
+/// flight, `--x0 --y0 --theta0 --u0 --v0 --w0`), warm-started from the rest
+/// of that flight, `glider oc` finds the rest of it again: the same landing
+/// and the energy the optimum spends after t = 130, within the solver's
+/// tolerance.
+#[test]
+fn the_tail_of_the_optimum_is_optimal_from_a_start_in_flight() {
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/../results/oc/energy");
+    let text = {
+        use std::io::Read;
+        let mut t = String::new();
+        flate2::read::GzDecoder::new(
+            std::fs::File::open(format!("{src}/trajectory.csv.gz")).unwrap(),
+        )
+        .read_to_string(&mut t)
+        .unwrap();
+        t
+    };
+    let t_cut = 130.0;
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .filter(|r: &Vec<f64>| r[0] >= t_cut - 1e-9)
+        .collect();
+    assert_eq!(rows[0][8], 1.0, "t = 130 is a control node");
+    // θ shifted by whole turns so that the start lies in (−π, π] (the
+    // --theta0 range); the turns left follow from the landing angle.
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let shift = two_pi * (rows[0][3] / two_pi).round();
+    let rows: Vec<Vec<f64>> = rows
+        .into_iter()
+        .map(|mut r| {
+            r[3] -= shift;
+            r
+        })
+        .collect();
+    let first = &rows[0];
+    let theta_end = rows.last().unwrap()[3];
+    let turns = ((theta_end - std::f64::consts::FRAC_PI_4) / two_pi).round();
+    let turns = format!("{turns}");
+    // The tail as a trajectory.csv that starts at t = 0.
+    let out = tmp("tail");
+    std::fs::create_dir_all(&out).unwrap();
+    let mut tail = String::from("t,x,y,theta,u,v,w,tau,node\n");
+    for r in &rows {
+        let mut r = r.clone();
+        r[0] -= t_cut;
+        let cells: Vec<String> = r.iter().map(|v| format!("{v:?}")).collect();
+        tail.push_str(&(cells.join(",") + "\n"));
+    }
+    let guess = out.join("tail.csv");
+    std::fs::write(&guess, tail).unwrap();
+    let torques: Vec<f64> = std::fs::read_to_string(format!("{src}/torques.txt"))
+        .unwrap()
+        .lines()
+        .map(|l| l.parse().unwrap())
+        .collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(format!("{src}/summary.json")).unwrap())
+            .unwrap();
+    let k0 = (t_cut / 0.5) as usize;
+    let n = torques.len();
+    let last = summary["final_interval"].as_f64().unwrap();
+    let e_tail: f64 = torques[k0..n - 1].iter().map(|t| t * t * 0.5).sum::<f64>()
+        + torques[n - 1] * torques[n - 1] * last;
+    let arg = |v: f64| format!("{v:?}");
+    let sol = out.join("sol");
+    let o = glider(&[
+        "oc",
+        "--objective",
+        "energy",
+        "--x0",
+        &arg(first[1]),
+        "--y0",
+        &arg(first[2]),
+        "--theta0",
+        &arg(first[3]),
+        "--u0",
+        &arg(first[4]),
+        "--v0",
+        &arg(first[5]),
+        "--w0",
+        &arg(first[6]),
+        "--turns",
+        &turns,
+        "--guess",
+        guess.to_str().unwrap(),
+        "--out",
+        sol.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sol.join("summary.json")).unwrap()).unwrap();
+    let (t, e) = (s["T"].as_f64().unwrap(), s["E"].as_f64().unwrap());
+    let t_tail = summary["T"].as_f64().unwrap() - t_cut;
+    assert!(
+        (e - e_tail).abs() < 1e-4,
+        "E {e} against the tail's {e_tail}"
+    );
+    assert!(
+        (t - t_tail).abs() < 0.05,
+        "T {t} against the tail's {t_tail}"
+    );
+    assert_eq!(s["y0"].as_f64(), Some(first[2]), "the start is recorded");
+    assert_eq!(s["open_loop_replay"]["outcome"], "landed");
+    assert!((s["open_loop_replay"]["x_t"].as_f64().unwrap() - 100.0).abs() < 1e-3);
 }

@@ -17,6 +17,7 @@ use trainer::common::AlgoConfig;
 use trainer::flight::eval::Precision;
 use trainer::fsio::{check_output, read_text, write_output, wrote, MAX_CONFIG_BYTES};
 use trainer::imitate::{fit, load_demo, Demo, ImitateConfig, ReplayCheck};
+use trainer::test_set::{test_figures, TestReport};
 
 /// Clone `glider oc` solutions into a policy: each solution's torque
 /// schedule is replayed through the training simulation and its
@@ -69,6 +70,7 @@ struct Report<'a> {
     eval_f64: policy_runtime::Evaluation,
     origin: &'a trainer::flight::eval::Flight,
     validation: ValidationSummary,
+    test: TestReport,
 }
 
 /// The demonstration directories `paths` name (each, or its subdirectories
@@ -192,6 +194,7 @@ pub fn run(a: ImitateArgs) -> Result<()> {
         name: name.chars().take(policy_runtime::MAX_NAME_LEN).collect(),
     };
     let bytes = encode_spec(&spec)?;
+    let test = test_figures(bytes.as_bytes())?;
     let report = Report {
         policy: a.out.display().to_string(),
         settings: &settings,
@@ -205,6 +208,7 @@ pub fn run(a: ImitateArgs) -> Result<()> {
         eval_f64: origin.evaluation(),
         origin: &origin,
         validation,
+        test,
     };
     write_output(&a.out, bytes.as_bytes())?;
     wrote(&a.out);
@@ -215,7 +219,7 @@ pub fn run(a: ImitateArgs) -> Result<()> {
     wrote(&report_path);
     writeln!(
         std::io::stdout(),
-        "imitate: {} demos, {steps} steps, mse {:.3e} -> {:.3e}; origin: {} x_T {:.4} theta_T {:.2} deg T {:.3} E {:.4}; validation {}/{} within 0.1 and 1 deg, {} within 1 and 5 deg, mean E {:.4}",
+        "imitate: {} demos, {steps} steps, mse {:.3e} -> {:.3e}; origin: {} x_T {:.4} theta_T {:.2} deg T {:.3} E {:.4}; validation {}/{} within 0.1 and 1 deg, {} within 1 and 5 deg, mean E {:.4}; test set {:.1} % within 1 and 5 deg",
         demos.len(),
         report.loss_first_epoch,
         report.loss_final,
@@ -227,7 +231,8 @@ pub fn run(a: ImitateArgs) -> Result<()> {
         validation.within_0_1_1deg,
         validation.flights,
         validation.within_1_5deg,
-        validation.mean_e
+        validation.mean_e,
+        100.0 * report.test.summary.both_1_and_5deg
     )?;
     Ok(())
 }

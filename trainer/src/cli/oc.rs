@@ -33,6 +33,20 @@ pub struct OcArgs {
     /// Start angle θ0 in radians (as `glider eval --theta0`).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub theta0: f64,
+    /// Start height y0 (with --u0, --v0, --w0: a start in flight, e.g. a
+    /// state of a policy's flight, whose optimum labels that state for
+    /// `glider imitate`; within ±50 and above the ground).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub y0: f64,
+    /// Start body-frame velocity u0 (within ±10).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub u0: f64,
+    /// Start body-frame velocity v0 (within ±10).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub v0: f64,
+    /// Start angular velocity w0 (within ±10).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub w0: f64,
     /// Control interval Δt: the torque is constant on this grid.
     #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub interval: f64,
@@ -115,7 +129,7 @@ mod with_ipopt {
     use std::io::Write as _;
     use std::path::Path;
     use trainer::flight::eval::{fly, read_policy, Flight, Precision};
-    use trainer::flight::simulate::{simulate, write_csv, Schedule, SimSpec};
+    use trainer::flight::simulate::{simulate, simulate_from, write_csv, Schedule, SimSpec};
     use trainer::oc::plot::{compare_svg, Curve};
 
     /// The open-loop replay of the torques from the start (`glider simulate --torques`).
@@ -141,6 +155,15 @@ mod with_ipopt {
         x0: f64,
         #[serde(skip_serializing_if = "is_zero")]
         theta0: f64,
+        /// The rest of a start in flight (absent when zero).
+        #[serde(skip_serializing_if = "is_zero")]
+        y0: f64,
+        #[serde(skip_serializing_if = "is_zero")]
+        u0: f64,
+        #[serde(skip_serializing_if = "is_zero")]
+        v0: f64,
+        #[serde(skip_serializing_if = "is_zero")]
+        w0: f64,
         #[serde(rename = "T")]
         t: f64,
         #[serde(rename = "E")]
@@ -187,10 +210,15 @@ mod with_ipopt {
         *v == 0.0
     }
 
-    fn policy_flight(path: &Path, x0: f64, theta0: f64) -> Result<Flight> {
+    fn policy_flight(path: &Path, start: &glider_core::State<f64>) -> Result<Flight> {
         let bytes = read_policy(path)?;
-        fly(bytes.as_bytes(), x0, theta0, Precision::F64)
-            .with_context(|| format!("flying {}", path.display()))
+        let at_rest = start.y == 0.0 && start.u == 0.0 && start.v == 0.0 && start.w == 0.0;
+        if at_rest {
+            fly(bytes.as_bytes(), start.x, start.theta, Precision::F64)
+        } else {
+            trainer::flight::eval::fly_from(bytes.as_bytes(), start, [1.0; 6], Precision::F64)
+        }
+        .with_context(|| format!("flying {}", path.display()))
     }
 
     pub(super) fn run(a: OcArgs) -> Result<()> {
@@ -221,25 +249,55 @@ mod with_ipopt {
         let objective = a.objective;
         let params = Params::new(a.beta, a.rho)?;
         if !(a.x0.is_finite()
-            && a.x0.abs() <= 50.0
+            && (-50.0..100.0).contains(&a.x0)
             && a.theta0.is_finite()
             && a.theta0.abs() <= 10.0)
         {
             anyhow::bail!(
-                "--x0 must be finite within ±50 and --theta0 within ±10 rad, got {} and {}",
+                "--x0 must lie in [−50, 100) and --theta0 within ±10 rad, got {} and {}",
                 a.x0,
                 a.theta0
+            );
+        }
+        let start = glider_core::State {
+            x: a.x0,
+            y: a.y0,
+            theta: a.theta0,
+            u: a.u0,
+            v: a.v0,
+            w: a.w0,
+        };
+        let at_rest = a.y0 == 0.0 && a.u0 == 0.0 && a.v0 == 0.0 && a.w0 == 0.0;
+        let in_range = a.y0.is_finite()
+            && a.y0.abs() <= 50.0
+            && [a.u0, a.v0, a.w0]
+                .iter()
+                .all(|v| v.is_finite() && v.abs() <= 10.0);
+        if !in_range {
+            anyhow::bail!(
+                "--y0 must be finite within ±50 and --u0, --v0, --w0 within ±10, got {}, {}, {}, {}",
+                a.y0,
+                a.u0,
+                a.v0,
+                a.w0
+            );
+        }
+        if glider_core::height_above_ground(&start) <= 0.0 {
+            anyhow::bail!(
+                "the start (x0 {}, y0 {}) is not above the ground",
+                a.x0,
+                a.y0
             );
         }
         let compare = a
             .compare
             .as_deref()
-            .map(|p| policy_flight(p, a.x0, a.theta0))
+            .map(|p| policy_flight(p, &start))
             .transpose()?;
         let guess = match (&a.guess, &compare) {
             (Some(p), _) if p.as_os_str() == "constant" => {
                 anyhow::ensure!(
-                    a.x0 == 0.0 && a.theta0 == 0.0,
+                    a.x0 == 0.0 && a.theta0 == 0.0 && at_rest,
                     "--guess constant flies from the origin: with --x0/--theta0 pass a policy \
                      (flown from that start) or a trajectory.csv as the guess"
                 );
@@ -258,7 +316,7 @@ mod with_ipopt {
                     format!("{}: not a `glider oc` trajectory.csv", p.display())
                 })?)
             }
-            (Some(p), _) => Reference::from_rows(&policy_flight(p, a.x0, a.theta0)?.rows),
+            (Some(p), _) => Reference::from_rows(&policy_flight(p, &start)?.rows),
             (None, Some(f)) => Reference::from_rows(&f.rows),
             (None, None) => anyhow::bail!(
                 "glider oc needs an initial guess that lands near x = 100: pass --compare POLICY \
@@ -298,17 +356,13 @@ mod with_ipopt {
                 .as_ref()
                 .is_some_and(|p| p.extension().is_some_and(|e| e == "csv")),
             target: None,
-            start: glider_core::State {
-                x: a.x0,
-                theta: a.theta0,
-                ..glider_core::State::default()
-            },
+            start,
         };
         let (sol, log) = solve(&spec, &guess)?;
         let sh = &sol.shooting;
         let (rows, clearance) = flight_rows(sh, &sol.x, 10);
         let torques: Vec<f64> = (0..sh.intervals()).map(|k| sol.x[sh.torque(k)]).collect();
-        let replay = simulate::<f64>(&SimSpec {
+        let sim = SimSpec {
             beta: a.beta,
             rho: a.rho,
             x0: a.x0,
@@ -316,7 +370,14 @@ mod with_ipopt {
             schedule: Schedule(torques.clone()),
             substeps: a.substeps,
             unbounded: false,
-        })?;
+        };
+        // The solution from the start itself (glider simulate reduces θ0
+        // beyond ±2π, which a start in flight is not).
+        let replay = if at_rest {
+            simulate::<f64>(&sim)?
+        } else {
+            simulate_from::<f64>(&sim, &start)?
+        };
         let last = sh.state(&sol.x, sh.intervals());
         let policy = compare.as_ref().map(|f| PolicySummary {
             file: a
@@ -336,6 +397,10 @@ mod with_ipopt {
             rho: a.rho,
             x0: a.x0,
             theta0: a.theta0,
+            y0: a.y0,
+            u0: a.u0,
+            v0: a.v0,
+            w0: a.w0,
             t: sol.t,
             e: sol.e,
             turns: sol.turns,
@@ -459,6 +524,11 @@ mod with_ipopt {
 
     fn robustness(a: &OcArgs) -> Result<()> {
         use rand::SeedableRng;
+        if a.y0 != 0.0 || a.u0 != 0.0 || a.v0 != 0.0 || a.w0 != 0.0 {
+            anyhow::bail!(
+                "--robustness flies from rest: --y0, --u0, --v0 and --w0 are not supported"
+            );
+        }
         use trainer::oc::robust::{fly_policy, fly_schedule, lognormal_factors, spread, Landing};
         let schedule = Schedule::from_file(&a.out.join("torques.txt"))?.0;
         let policy_path = a
@@ -543,7 +613,7 @@ fn better_earlier(dir: &std::path::Path, new: &serde_json::Value) -> Option<Stri
     let same = ["objective", "beta", "rho", "interval", "substeps", "t_max"]
         .iter()
         .all(|k| old.get(k) == new.get(k))
-        && ["x0", "theta0"]
+        && ["x0", "theta0", "y0", "u0", "v0", "w0"]
             .iter()
             .all(|k| start(&old, k) == start(new, k));
     let solved = matches!(
