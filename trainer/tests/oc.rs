@@ -153,7 +153,7 @@ fn bad_input_gives_one_error_line_and_exit_2() {
     );
     refused(&["--x0", "100", "--guess", "constant"], "--x0");
     refused(&["--w0", "20", "--guess", "constant"], "--u0, --v0, --w0");
-    refused(&["--y0", "-60", "--guess", "constant"], "--y0");
+    refused(&["--y0", "-120", "--guess", "constant"], "--y0");
     refused(
         &["--x0", "10", "--y0", "-50", "--guess", "constant"],
         "not above the ground",

@@ -35,7 +35,7 @@ pub struct OcArgs {
     pub theta0: f64,
     /// Start height y0 (with --u0, --v0, --w0: a start in flight, e.g. a
     /// state of a policy's flight, whose optimum labels that state for
-    /// `glider imitate`; within ±50 and above the ground).
+    /// `glider imitate`; within ±100 and above the ground).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub y0: f64,
     /// Start body-frame velocity u0 (within ±10).
@@ -269,13 +269,13 @@ mod with_ipopt {
         };
         let at_rest = a.y0 == 0.0 && a.u0 == 0.0 && a.v0 == 0.0 && a.w0 == 0.0;
         let in_range = a.y0.is_finite()
-            && a.y0.abs() <= 50.0
+            && a.y0.abs() <= 100.0
             && [a.u0, a.v0, a.w0]
                 .iter()
                 .all(|v| v.is_finite() && v.abs() <= 10.0);
         if !in_range {
             anyhow::bail!(
-                "--y0 must be finite within ±50 and --u0, --v0, --w0 within ±10, got {}, {}, {}, {}",
+                "--y0 must be finite within ±100 and --u0, --v0, --w0 within ±10, got {}, {}, {}, {}",
                 a.y0,
                 a.u0,
                 a.v0,
