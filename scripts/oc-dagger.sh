@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Optimal-control labels for the states a policy visits (DAgger with
 # `glider oc` as the expert), for `glider imitate`: the policy flies from
-# COUNT starts (x0, theta0 at rest, a Kronecker sequence offset from
+# COUNT starts (x0, theta0 at rest, scripts/r2-starts.sh offset by 500 from
 # scripts/oc-demos.sh's), and from the first state of each flight past each
 # x in CUTS `glider oc` solves the rest of the flight, warm-started from the
 # policy's own flight from that state. Resumable: a solved DIR/kNN-xC is
@@ -19,13 +19,7 @@ glider=$1 policy=$2 objective=$3 count=$4 dir=$5 jobs=${6:-1} cuts=${7:-"20 50 8
 [ -x "$glider" ] || { echo "oc-dagger: $glider is not an executable" >&2; exit 2; }
 [ -f "$policy" ] || { echo "oc-dagger: no policy $policy" >&2; exit 2; }
 mkdir -p "$dir/flights"
-awk -v n="$count" 'BEGIN {
-    g = 1.32471795724474602596; a1 = 1 / g; a2 = 1 / (g * g); pi = atan2(0, -1)
-    for (k = 1; k <= n; k++) {
-        u1 = (0.5 + a1 * (k + 500)) % 1; u2 = (0.5 + a2 * (k + 500)) % 1
-        printf "%02d %.6f %.6f\n", k, -10 + 20 * u1, -pi + 2 * pi * u2
-    }
-}' | while read -r k x0 th0; do
+"$(dirname "$0")/r2-starts.sh" "$count" 500 | while read -r k x0 th0; do
     flight=$dir/flights/k$k.csv
     [ -e "$flight" ] || "$glider" eval --policy "$policy" --x0 "$x0" --theta0 "$th0" --out "$flight" > /dev/null 2>&1
     for c in $cuts; do

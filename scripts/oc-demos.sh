@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Optimal-control demonstrations for `glider imitate`: `glider oc` solutions
 # from COUNT starts of the training distribution's (x0, theta0) (the body at
-# rest: u = v = 0), spread evenly by a Kronecker sequence, each warm-started
+# rest: u = v = 0), spread evenly (scripts/r2-starts.sh), each warm-started
 # from the origin's optimum. Resumable: a start whose DIR/kNN/summary.json
 # exists is skipped. Needs a `--features oc` build of glider.
 #
@@ -18,15 +18,7 @@ guess=${6:-results/oc/$objective/trajectory.csv.gz}
 [ -x "$glider" ] || { echo "oc-demos: $glider is not an executable" >&2; exit 2; }
 [ -e "$guess" ] || { echo "oc-demos: no guess $guess" >&2; exit 2; }
 mkdir -p "$dir"
-# k-th start: x0 = -10 + 20 frac(k a1), theta0 = -pi + 2 pi frac(k a2), with
-# a1, a2 the plastic-number constants of the R2 sequence.
-awk -v n="$count" 'BEGIN {
-    g = 1.32471795724474602596; a1 = 1 / g; a2 = 1 / (g * g); pi = atan2(0, -1)
-    for (k = 1; k <= n; k++) {
-        u1 = (0.5 + a1 * k) % 1; u2 = (0.5 + a2 * k) % 1
-        printf "%02d %.6f %.6f\n", k, -10 + 20 * u1, -pi + 2 * pi * u2
-    }
-}' | while read -r k x0 th0; do
+"$(dirname "$0")/r2-starts.sh" "$count" | while read -r k x0 th0; do
     out=$dir/k$k
     if [ -e "$out/summary.json" ]; then continue; fi
     rm -rf "$out"

@@ -21,6 +21,7 @@ use crate::common::env::TrainingFlight;
 use crate::common::net::{Adam, AdamSettings, Mlp, Tape};
 use crate::common::standardize::Standardizer;
 use crate::common::{AlgoConfig, TrainError};
+use crate::flight::simulate::Schedule;
 use crate::fsio::{read_text, InputError};
 use glider_core::{Objective, Outcome, Params, State, N_FEATURES};
 use rand::seq::SliceRandom;
@@ -95,6 +96,10 @@ pub enum ImitateError {
         /// What differs.
         message: String,
     },
+    /// `torques.txt` is unreadable, holds a line that is not a number, or
+    /// holds no torque.
+    #[error(transparent)]
+    Torques(crate::flight::simulate::SimulateError),
     /// The replay was refused by the simulation.
     #[error("{path}: replay: {source}")]
     Replay {
@@ -244,27 +249,13 @@ pub fn load_demo<C: AlgoConfig>(cfg: &C, dir: &Path) -> Result<Demo, ImitateErro
         )));
     }
     let tpath = dir.join("torques.txt");
-    let text = read(&tpath)?;
-    let mut torques = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        match line.parse::<f64>() {
-            Ok(t) if t.is_finite() && t.abs() <= 1.0 + 1e-9 => torques.push(t),
-            _ => {
-                return Err(ImitateError::Format {
-                    path: tpath.clone(),
-                    message: format!("line {}: not a torque in [-1, 1]: {line:?}", i + 1),
-                })
-            }
-        }
-    }
-    if torques.is_empty() {
+    let torques = Schedule::from_file(&tpath)
+        .map_err(ImitateError::Torques)?
+        .0;
+    if let Some(k) = torques.iter().position(|t| t.abs() > 1.0 + 1e-9) {
         return Err(ImitateError::Format {
             path: tpath,
-            message: "no torques".into(),
+            message: format!("torque {} ({}) is outside [-1, 1]", k + 1, torques[k]),
         });
     }
     let params = Params::new(shared.body_beta, shared.body_rho)
@@ -404,14 +395,10 @@ pub fn fit(
             grad_steps += 1;
         }
         let mut sq = 0.0f64;
-        for chunk in (0..x.len()).collect::<Vec<_>>().chunks(1024) {
-            batch_x.clear();
-            for &i in chunk {
-                batch_x.extend_from_slice(&x[i]);
-            }
-            net.forward(&batch_x, chunk.len(), &mut tape);
-            for (k, &i) in chunk.iter().enumerate() {
-                let d = (tape.output()[k] - act[i]) as f64;
+        for (xs, acts) in x.chunks(1024).zip(act.chunks(1024)) {
+            net.forward(xs.as_flattened(), xs.len(), &mut tape);
+            for (out, &a) in tape.output().iter().zip(acts) {
+                let d = (out - a) as f64;
                 sq += d * d;
             }
         }

@@ -109,9 +109,15 @@ fn demonstrations_of_another_problem_are_refused() {
     assert!(e.to_string().contains("did not converge"), "{e}");
 
     let bad = edited_copy(&d.join("bad-torque"), |s| s.to_string());
-    std::fs::write(bad.join("torques.txt"), "0.1\n1.5\n").unwrap();
+    std::fs::write(bad.join("torques.txt"), "0.1\nabc\n").unwrap();
     let e = load_demo(&energy_config(), &bad).unwrap_err();
     assert!(e.to_string().contains("line 2"), "{e}");
+    std::fs::write(bad.join("torques.txt"), "0.1\n1.5\n").unwrap();
+    let e = load_demo(&energy_config(), &bad).unwrap_err();
+    assert!(
+        e.to_string().contains("torque 2 (1.5) is outside [-1, 1]"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -15,7 +15,7 @@ use trainer::common::run::eval::fly_evaluation;
 use trainer::common::validation::{validation_set, ValidationSummary};
 use trainer::common::AlgoConfig;
 use trainer::flight::eval::Precision;
-use trainer::fsio::{check_output, read_text, write_output, wrote, MAX_CONFIG_BYTES};
+use trainer::fsio::{check_output, write_output, wrote};
 use trainer::imitate::{fit, load_demo, Demo, ImitateConfig, ReplayCheck};
 use trainer::test_set::{test_figures, TestReport};
 
@@ -67,8 +67,8 @@ struct Report<'a> {
     loss_first_epoch: f64,
     loss_final: f64,
     wall_s: f64,
-    eval_f64: policy_runtime::Evaluation,
-    origin: &'a trainer::flight::eval::Flight,
+    /// The origin flight, as `glider train`'s report names it.
+    eval_f64: &'a trainer::flight::eval::Flight,
     validation: ValidationSummary,
     test: TestReport,
 }
@@ -107,16 +107,7 @@ pub fn run(a: ImitateArgs) -> Result<()> {
     let report_path = a.out.with_extension("json");
     check_output(&a.out)?;
     check_output(&report_path)?;
-    let (mut table, path) = match &a.config {
-        Some(p) => {
-            let text = read_text(p, MAX_CONFIG_BYTES)?;
-            let t: toml::Table = text
-                .parse()
-                .map_err(|e| anyhow::Error::new(e).context(format!("config {}", p.display())))?;
-            (t, p.clone())
-        }
-        None => (toml::Table::new(), PathBuf::from("(none)")),
-    };
+    let (mut table, path) = super::read_config_table(a.config.as_deref())?;
     take_algo(&mut table, &path)?;
     let mut cfg = config_from_table::<Racer>(table, &path)?;
     if let Some(o) = a.objective {
@@ -205,8 +196,7 @@ pub fn run(a: ImitateArgs) -> Result<()> {
         loss_first_epoch: fitted.loss[0],
         loss_final: *fitted.loss.last().unwrap_or(&f64::NAN),
         wall_s: started.elapsed().as_secs_f64(),
-        eval_f64: origin.evaluation(),
-        origin: &origin,
+        eval_f64: &origin,
         validation,
         test,
     };

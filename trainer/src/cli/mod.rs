@@ -11,6 +11,27 @@ pub mod study;
 pub mod sweep;
 pub mod train;
 
+/// The training config TOML at `path` as a table with the path it is named
+/// by in errors, or an empty table named `(none)` without one (the
+/// defaults): what `glider train` and `glider imitate` read.
+///
+/// # Errors
+/// An unreadable file or invalid TOML, naming the file.
+pub fn read_config_table(
+    path: Option<&std::path::Path>,
+) -> anyhow::Result<(toml::Table, std::path::PathBuf)> {
+    match path {
+        Some(p) => {
+            let text = trainer::fsio::read_text(p, trainer::fsio::MAX_CONFIG_BYTES)?;
+            let t: toml::Table = text
+                .parse()
+                .map_err(|e| anyhow::Error::new(e).context(format!("config {}", p.display())))?;
+            Ok((t, p.to_path_buf()))
+        }
+        None => Ok((toml::Table::new(), std::path::PathBuf::from("(none)"))),
+    }
+}
+
 /// The value parsers of numeric options: each accepts a negative number as
 /// a value (so `--steps -5` is answered with the range, not as an unknown
 /// flag) and refuses what is out of range in one line, as `--beta` does.

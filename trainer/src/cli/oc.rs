@@ -210,10 +210,15 @@ mod with_ipopt {
         *v == 0.0
     }
 
+    /// Whether `start` is at rest at height 0 (`--x0 --theta0` only): the
+    /// start `glider eval` and `glider simulate` fly from.
+    fn at_rest(start: &glider_core::State<f64>) -> bool {
+        start.y == 0.0 && start.u == 0.0 && start.v == 0.0 && start.w == 0.0
+    }
+
     fn policy_flight(path: &Path, start: &glider_core::State<f64>) -> Result<Flight> {
         let bytes = read_policy(path)?;
-        let at_rest = start.y == 0.0 && start.u == 0.0 && start.v == 0.0 && start.w == 0.0;
-        if at_rest {
+        if at_rest(start) {
             fly(bytes.as_bytes(), start.x, start.theta, Precision::F64)
         } else {
             trainer::flight::eval::fly_from(bytes.as_bytes(), start, [1.0; 6], Precision::F64)
@@ -267,7 +272,7 @@ mod with_ipopt {
             v: a.v0,
             w: a.w0,
         };
-        let at_rest = a.y0 == 0.0 && a.u0 == 0.0 && a.v0 == 0.0 && a.w0 == 0.0;
+        let from_rest = at_rest(&start);
         let in_range = a.y0.is_finite()
             && a.y0.abs() <= 100.0
             && [a.u0, a.v0, a.w0]
@@ -297,7 +302,7 @@ mod with_ipopt {
         let guess = match (&a.guess, &compare) {
             (Some(p), _) if p.as_os_str() == "constant" => {
                 anyhow::ensure!(
-                    a.x0 == 0.0 && a.theta0 == 0.0 && at_rest,
+                    a.x0 == 0.0 && a.theta0 == 0.0 && from_rest,
                     "--guess constant flies from the origin: with --x0/--theta0 pass a policy \
                      (flown from that start) or a trajectory.csv as the guess"
                 );
@@ -373,7 +378,7 @@ mod with_ipopt {
         };
         // The solution from the start itself (glider simulate reduces θ0
         // beyond ±2π, which a start in flight is not).
-        let replay = if at_rest {
+        let replay = if from_rest {
             simulate::<f64>(&sim)?
         } else {
             simulate_from::<f64>(&sim, &start)?

@@ -13,7 +13,6 @@ use trainer::common::checkpoint::peek_algorithm;
 use trainer::common::run::{Fresh, Progress, Resume, Run, RunError, Trained};
 use trainer::common::sensors::SensorSpec;
 use trainer::common::{AlgoConfig, AlgoName, Algorithm};
-use trainer::fsio::{read_text, MAX_CONFIG_BYTES};
 use trainer::test_set::{test_figures, TestReport, TEST_FLIGHTS};
 
 /// Train a policy with Racer / ReF-ER (paper section 3.1), or NAF or PPO
@@ -176,16 +175,7 @@ pub fn run(a: TrainArgs) -> Result<()> {
             AlgoName::Ppo => resume::<trainer::algos::ppo::Ppo>(dir, &a),
         };
     }
-    let (mut table, path) = match &a.config {
-        Some(p) => {
-            let text = read_text(p, MAX_CONFIG_BYTES)?;
-            let t: toml::Table = text
-                .parse()
-                .map_err(|e| anyhow::Error::new(e).context(format!("config {}", p.display())))?;
-            (t, p.clone())
-        }
-        None => (toml::Table::new(), PathBuf::from("(none)")),
-    };
+    let (mut table, path) = super::read_config_table(a.config.as_deref())?;
     let file_algo = take_algo(&mut table, &path)?;
     if a.lockstep {
         let algo = asked.or(file_algo).unwrap_or(AlgoName::Racer);

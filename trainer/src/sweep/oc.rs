@@ -98,6 +98,17 @@ pub struct OcProblem {
     pub compare: Option<String>,
 }
 
+impl OcProblem {
+    /// The policy `glider oc` draws the optimum beside: [`OcProblem::compare`],
+    /// else the problem's own policy when it is the guess.
+    pub fn compared(&self) -> Option<&str> {
+        self.compare.as_deref().or(match &self.guess {
+            Guess::SamePolicy(f) => Some(f.as_str()),
+            _ => None,
+        })
+    }
+}
+
 /// The name of the free problem of (`objective`, β, ρ*).
 pub fn free_name(objective: Objective, beta: f64, rho: f64) -> String {
     format!("{}-b{beta}-r{rho}", objective.name())
@@ -267,11 +278,8 @@ pub fn oc_args(p: &OcProblem, o: &OcOptions) -> Vec<String> {
         Guess::OtherPolicy(f) | Guess::Solution(f) => a.extend(["--guess".into(), f.clone()]),
         Guess::Constant => a.extend(["--guess".into(), "constant".into()]),
     }
-    if let Some(c) = p.compare.as_ref().or(match &p.guess {
-        Guess::SamePolicy(f) => Some(f),
-        _ => None,
-    }) {
-        a.extend(["--compare".into(), c.clone()]);
+    if let Some(c) = p.compared() {
+        a.extend(["--compare".into(), c.to_string()]);
     }
     if let Some(m) = o.max_iter {
         a.extend(["--max-iter".into(), m.to_string()]);
@@ -421,10 +429,7 @@ fn solve_one(
         // policy stays --compare'd).
         let from_neighbour = OcProblem {
             guess: Guess::Solution(traj.clone()),
-            compare: p.compare.clone().or(match &p.guess {
-                Guess::SamePolicy(f) => Some(f.clone()),
-                _ => None,
-            }),
+            compare: p.compared().map(str::to_string),
             ..p.clone()
         };
         let s = run(&oc_args(&from_neighbour, o))?;
