@@ -61,7 +61,7 @@ pub struct TrainArgs {
     #[arg(long)]
     pub run_dir: Option<PathBuf>,
     /// Continue the run in this directory from its last checkpoint.
-    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight", "precision_weight", "select_precise"])]
+    #[arg(long, conflicts_with_all = ["objective", "beta", "rho", "seed", "config", "run_dir", "randomize_model", "lockstep", "terminal_weight", "cost_weight", "precision_weight", "select_precise", "select_origin_precise"])]
     pub resume: Option<PathBuf>,
     /// Deterministic evaluation every this many episodes: the flight from
     /// the origin and the config's validation set (`validation_starts`,
@@ -95,6 +95,14 @@ pub struct TrainArgs {
     /// (recorded in run.json; a resume keeps it).
     #[arg(long)]
     pub select_precise: bool,
+    /// Ask the origin flight for the paper's landing precision in the
+    /// selection: among the networks with the fewest validation misses of 1
+    /// and 5°, prefer one whose origin flight lands within |x_T − 100| ≤
+    /// 0.01 and |θ_T − 45°| ≤ 0.5° (instead of 0.1 and 1°), then the least
+    /// mean T or E of the validation flights (recorded in run.json; a resume
+    /// keeps it). Combines with --select-precise.
+    #[arg(long)]
+    pub select_origin_precise: bool,
     /// σ of the log-normal noise on each parameter of Ψ = {A, B, μ, ν,
     /// C_T, C_R}, drawn for every training episode (as `glider robustness
     /// --sigma`); 0 or absent: the nominal model [config default: 0].
@@ -244,6 +252,7 @@ fn fresh<A: Algorithm>(table: toml::Table, path: &Path, a: &TrainArgs) -> Result
             eval_every: a.eval_every,
             eval_all: a.eval_all,
             select_precise: a.select_precise,
+            select_origin_precise: a.select_origin_precise,
             init_policy: a.init_policy.clone(),
         },
     )?;

@@ -17,7 +17,7 @@ use crate::common::checkpoint::{parse_run_id, RunMark};
 use crate::common::csvlog::{EpisodeRow, LogError};
 use crate::common::evaluate::{actor_spec, encode_spec};
 use crate::common::validation::{
-    best_leaves_origin_only, confirmation_set, Score, ValidationStart, ValidationSummary,
+    best_leaves_origin_only, confirmation_set, Score, Selection, ValidationStart, ValidationSummary,
 };
 use crate::common::{AlgoConfig, Algorithm, TrainError};
 use crate::flight::eval::{EvalError, Flight, Precision};
@@ -143,6 +143,11 @@ pub struct RunInfo {
     /// [`Score::precise_misses`]). Absent from `run.json` when false.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub select_precise: bool,
+    /// Ask the origin flight for the paper's precision (0.01 and 0.5°) in
+    /// its tier of the score (`--select-origin-precise`;
+    /// [`Selection::origin_precise`]). Absent from `run.json` when false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub select_origin_precise: bool,
     /// The episode of the first evaluation whose network had no validation
     /// miss and an origin flight within 0.1 and 1° (the best from then on
     /// stays so, [`best_leaves_origin_only`]): the evaluations after it may
@@ -176,6 +181,16 @@ pub struct RunInfo {
     /// if any: a resume restores it from here.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<crate::common::sensors::SensorSpec>,
+}
+
+impl RunInfo {
+    /// The selection this run ranks its networks by.
+    pub fn selection(&self) -> Selection {
+        Selection {
+            precise: self.select_precise,
+            origin_precise: self.select_origin_precise,
+        }
+    }
 }
 
 /// The measurement behind a thread count picked at run time
@@ -250,6 +265,9 @@ pub struct Fresh {
     pub eval_all: bool,
     /// Select on the paper's precision ([`RunInfo::select_precise`]).
     pub select_precise: bool,
+    /// Ask the origin flight for the paper's precision
+    /// ([`RunInfo::select_origin_precise`]).
+    pub select_origin_precise: bool,
     /// Start the actor from this policy file
     /// ([`Algorithm::init_from_policy`]).
     pub init_policy: Option<PathBuf>,
@@ -433,6 +451,7 @@ impl<A: Algorithm> Run<A> {
             eval_every: f.eval_every,
             eval_all: f.eval_all,
             select_precise: f.select_precise,
+            select_origin_precise: f.select_origin_precise,
             perfect_since: None,
             wall_s: 0.0,
             best: None,

@@ -22,7 +22,9 @@
 //!    and |θ_T − 45°| ≤ 5°;
 //! 2. whether the origin flight (the one the paper's figures are given for)
 //!    misses the landing tolerance 0.1 and 1° (0 within, 1 landed outside,
-//!    2 not landed);
+//!    2 not landed); with `--select-origin-precise` (`run.json`'s
+//!    `select_origin_precise`, [`Selection::origin_precise`]) the tolerance
+//!    is the paper's 0.01 and 0.5°;
 //! 3. with a confirmation set (`validation_confirm` > 0 starts drawn after
 //!    the validation set's, [`confirmation_set`]), flown only for networks
 //!    with no validation miss: its flights not within 1 and 5° — so that
@@ -227,10 +229,37 @@ pub fn needs_confirmation(val: &ValidationSummary, confirm: usize) -> bool {
     confirm > 0 && val.flights > 0 && val.within_1_5deg == val.flights
 }
 
+/// How `glider train` ranks its evaluated networks beyond the default order
+/// (the module documentation). Both fields false is the default selection.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Selection {
+    /// Rank the validation flights' misses of the paper's precision before
+    /// the cost ([`Score::precise_misses`]; `--select-precise`).
+    pub precise: bool,
+    /// The origin flight's tier 0 ([`Score::origin`]) asks for the paper's
+    /// precision, |x_T − 100| ≤ 0.01 and |θ_T − 45°| ≤ 0.5°, instead of 0.1
+    /// and 1° (`--select-origin-precise`): among the networks that perch
+    /// from every validation start, one whose origin flight lands at the
+    /// paper's precision is kept over one that lands only within 0.1 and 1°,
+    /// then the validation flights' mean cost decides.
+    pub origin_precise: bool,
+}
+
 /// [`Score::origin`] of the origin flight `origin`: 0 within 0.1 and 1°,
 /// 1 landed outside, 2 not landed.
 pub fn origin_tier(origin: &Flight) -> u8 {
-    if origin.within(0.1, 1.0) {
+    origin_tier_selected(origin, Selection::default())
+}
+
+/// [`origin_tier`] under the selection `sel`: with
+/// [`Selection::origin_precise`], tier 0 is the paper's 0.01 and 0.5°.
+pub fn origin_tier_selected(origin: &Flight, sel: Selection) -> u8 {
+    let (dx, dtheta) = if sel.origin_precise {
+        (PAPER_DX, PAPER_DTHETA_DEG)
+    } else {
+        (0.1, 1.0)
+    };
+    if origin.within(dx, dtheta) {
         0
     } else if origin.outcome == Outcome::Landed.name() {
         1
@@ -253,8 +282,8 @@ pub fn best_leaves_origin_only(best: Option<&Score>) -> bool {
 /// false only where [`best_leaves_origin_only`] and `origin` misses the
 /// tolerance, so that the evaluation may skip them and select the same
 /// network.
-pub fn validation_can_matter(best: Option<&Score>, origin: &Flight) -> bool {
-    !(best_leaves_origin_only(best) && origin_tier(origin) > 0)
+pub fn validation_can_matter(best: Option<&Score>, origin: &Flight, sel: Selection) -> bool {
+    !(best_leaves_origin_only(best) && origin_tier_selected(origin, sel) > 0)
 }
 
 /// A network's score: lower is better, compared field by field (the
@@ -298,20 +327,22 @@ pub fn score_confirmed(
     confirm: Option<&ValidationSummary>,
     energy: bool,
 ) -> Score {
-    score_selected(origin, val, confirm, energy, false)
+    score_selected(origin, val, confirm, energy, Selection::default())
 }
 
-/// [`score_confirmed`] that, with `precise` (`--select-precise`), also
-/// ranks the validation flights' misses of the paper's precision
-/// ([`Score::precise_misses`]).
+/// [`score_confirmed`] under the selection `sel`: with
+/// [`Selection::precise`] it also ranks the validation flights' misses of the
+/// paper's precision ([`Score::precise_misses`]), with
+/// [`Selection::origin_precise`] the origin flight's tier asks for that
+/// precision ([`origin_tier_selected`]).
 pub fn score_selected(
     origin: &Flight,
     val: &ValidationSummary,
     confirm: Option<&ValidationSummary>,
     energy: bool,
-    precise: bool,
+    sel: Selection,
 ) -> Score {
-    let origin_tier = origin_tier(origin);
+    let origin_tier = origin_tier_selected(origin, sel);
     if val.flights == 0 {
         let cost = if energy { origin.e } else { origin.t };
         let dist = ((origin.x_t - 100.0).abs() / 0.1).max((origin.theta_t_deg - 45.0).abs());
@@ -347,7 +378,7 @@ pub fn score_selected(
         misses: val.flights - val.within_1_5deg,
         origin: origin_tier,
         confirm_misses: confirm.map_or(0, |c| c.flights - c.within_1_5deg),
-        precise_misses: if precise {
+        precise_misses: if sel.precise {
             val.flights - val.within_0_01_0_5deg
         } else {
             0
@@ -437,7 +468,11 @@ mod tests {
             &good, &one_miss, false
         ))));
         for origin in [&near, &oob] {
-            assert!(!validation_can_matter(Some(&best), origin));
+            assert!(!validation_can_matter(
+                Some(&best),
+                origin,
+                Selection::default()
+            ));
             // Whatever its validation flights would have given, and with
             // either cost (a faster or cheaper validation set included).
             let fast = flight("landed", 100.0, 45.0, 90.0, 0.1);
@@ -449,8 +484,12 @@ mod tests {
                 }
             }
         }
-        assert!(validation_can_matter(Some(&best), &good));
-        assert!(validation_can_matter(None, &near));
+        assert!(validation_can_matter(
+            Some(&best),
+            &good,
+            Selection::default()
+        ));
+        assert!(validation_can_matter(None, &near, Selection::default()));
     }
 
     #[test]
@@ -465,7 +504,11 @@ mod tests {
         };
         assert_eq!(set(&precise, 3).within_0_01_0_5deg, 3);
         assert_eq!(set(&precise, 0).within_0_01_0_5deg, 0);
-        let sc = |val: &ValidationSummary, p| score_selected(&precise, val, None, false, p);
+        let sel = |precise| Selection {
+            precise,
+            origin_precise: false,
+        };
+        let sc = |val: &ValidationSummary, p| score_selected(&precise, val, None, false, sel(p));
         // Without the flag the cost decides (precise_misses stays 0) …
         assert!(sc(&set(&precise, 0), false) < sc(&set(&precise, 4), false));
         assert_eq!(sc(&set(&precise, 0), false).precise_misses, 0);
@@ -480,9 +523,46 @@ mod tests {
         let with_miss = ValidationSummary::of(&with_miss);
         assert!(sc(&set(&precise, 0), true) < sc(&with_miss, true));
         let off = flight("landed", 100.3, 45.0, 110.0, 1.0);
-        let s_off = score_selected(&off, &set(&precise, 4), None, false, true);
+        let s_off = score_selected(&off, &set(&precise, 4), None, false, sel(true));
         assert!(sc(&set(&precise, 0), true) < s_off);
         assert!(best_leaves_origin_only(Some(&sc(&set(&precise, 0), true))));
+    }
+
+    #[test]
+    fn select_origin_precise_asks_the_origin_flight_for_the_papers_precision() {
+        let sel = Selection {
+            precise: false,
+            origin_precise: true,
+        };
+        let good = flight("landed", 100.004, 45.3, 116.0, 3.0);
+        let perfect = ValidationSummary::of(&vec![Some(good.clone()); 4]);
+        // Within 0.1 and 1° from the origin, faster: the default keeps it,
+        // the flag the origin flight at the paper's precision.
+        let loose = flight("landed", 100.05, 45.6, 115.0, 3.0);
+        let fast_set = ValidationSummary::of(&vec![Some(loose.clone()); 4]);
+        assert!(score(&loose, &fast_set, false) < score(&good, &perfect, false));
+        let (s_good, s_loose) = (
+            score_selected(&good, &perfect, None, false, sel),
+            score_selected(&loose, &fast_set, None, false, sel),
+        );
+        assert_eq!((s_good.origin, s_loose.origin), (0, 1));
+        assert!(s_good < s_loose);
+        // Between two precise origin flights the validation mean decides,
+        // not the origin's own T.
+        let slow_origin = flight("landed", 99.995, 44.8, 116.5, 3.0);
+        let fast_val =
+            ValidationSummary::of(&vec![Some(flight("landed", 100.004, 45.3, 114.0, 3.0)); 4]);
+        assert!(score_selected(&slow_origin, &fast_val, None, false, sel) < s_good);
+        // Once the best is precise from the origin, a loose origin flight
+        // cannot replace it, whatever its validation flights.
+        assert!(best_leaves_origin_only(Some(&s_good)));
+        assert!(!validation_can_matter(Some(&s_good), &loose, sel));
+        assert!(validation_can_matter(
+            Some(&s_good),
+            &loose,
+            Selection::default()
+        ));
+        assert!(validation_can_matter(Some(&s_good), &slow_origin, sel));
     }
 
     #[test]

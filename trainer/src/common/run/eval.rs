@@ -230,7 +230,7 @@ impl Evaluator {
             None
         };
         evals.write(&EvalRow::of(s, clock.wall(), &f, &val).with_confirmation(conf.as_ref()))?;
-        let sc = score_selected(&f, &val, conf.as_ref(), self.energy, info.select_precise);
+        let sc = score_selected(&f, &val, conf.as_ref(), self.energy, info.selection());
         if !skipped && info.best.as_ref().map_or(true, |b| sc < b.score) {
             if info.keep_best {
                 algo.save(best)?;
@@ -270,7 +270,7 @@ impl Evaluator {
             return Ok((f, val, false));
         }
         let f = fly_origin(net, md, Precision::F64, self.sensors.as_ref())?;
-        if validation_can_matter(info.best.as_ref().map(|b| &b.score), &f) {
+        if validation_can_matter(info.best.as_ref().map(|b| &b.score), &f, info.selection()) {
             let val = self.pool.install(|| {
                 fly_summary(net, md, Precision::F64, &self.vset, self.sensors.as_ref())
             })?;
