@@ -618,3 +618,78 @@ fn skipped_validation_flights_select_the_same_network() {
     assert_eq!(read(skip.join("p.policy")), read(half.join("p.policy")));
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// `--select-origin-precise` asks the origin flight for the paper's 0.01 and
+/// 0.5°: run.json records it, the best network's origin flight lands there,
+/// no network that also does and perches from every validation start has a
+/// lower validation mean T, and once such a best exists the validation
+/// flights are flown exactly where the origin flight lands at that
+/// precision (a network that lands only within 0.1 and 1° cannot replace it).
+#[test]
+fn select_origin_precise_keeps_an_origin_flight_at_the_papers_precision() {
+    let d = tmp("origin-precise");
+    let cfg = d.join("t.toml");
+    std::fs::write(
+        &cfg,
+        "hidden = [64, 64, 64]\nbatch_size = 16\nwarmup_steps = 1024\nmemory_size = 4096\nvalidation_starts = 4\nthreads = 1\nlearning_rate = 0.0003\ngamma = 1.0\nprecision_weight = 5.0\n",
+    )
+    .unwrap();
+    // Lands within 0.0024 and 0.012° from the origin.
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../results/optimum/attempts/time-g1-precision/time-g1.policy");
+    let run = d.join("run");
+    let o = glider(&[
+        "train",
+        "--config",
+        &s(&cfg),
+        "--seed",
+        "3",
+        "--init-policy",
+        &s(&src),
+        "--eval-every",
+        "1",
+        "--keep-best",
+        "--select-origin-precise",
+        "--steps",
+        "8000",
+        "--run-dir",
+        &s(&run),
+        "--out",
+        &s(&run.join("p.policy")),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("run.json")).unwrap()).unwrap();
+    assert_eq!(info["select_origin_precise"], true);
+    assert_eq!(info["best"]["score"]["origin"], 0);
+    let rows = trainer::study::read_evals(&run.join("evals.csv")).unwrap();
+    let precise = |r: &trainer::study::EvalRow| r.lands_within(0.01, 0.5);
+    assert!(
+        precise(&rows[0]) && rows[0].val_within_1_5deg == 4,
+        "{:?}",
+        rows[0]
+    );
+    let best = rows
+        .iter()
+        .find(|r| Some(r.episode) == info["best"]["episode"].as_u64())
+        .unwrap();
+    assert!(precise(best), "{best:?}");
+    let loose = rows
+        .iter()
+        .filter(|r| r.lands_within(0.1, 1.0) && !precise(r))
+        .count();
+    assert!(
+        loose > 0,
+        "no network left the paper's precision: the test shows nothing"
+    );
+    for r in &rows[1..] {
+        assert_eq!(r.val_flights > 0, precise(r), "{r:?}");
+        if r.val_within_1_5deg == 4 {
+            assert!(r.val_mean_t >= best.val_mean_t, "{r:?} beats {best:?}");
+        }
+    }
+    // A resume keeps the selection and may not change it.
+    let o = glider(&["train", "--resume", &s(&run), "--select-origin-precise"]);
+    assert_eq!(o.status.code(), Some(2));
+    std::fs::remove_dir_all(&d).ok();
+}
