@@ -103,6 +103,18 @@ fn a_fresh_training_into_a_run_directory_is_refused_and_resume_may_replace_its_o
     let o = glider_in(&d, &["train", "--resume", "D", "--steps", "9000"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(std::fs::read(d.join("D/p.policy")).unwrap(), b"mine");
+    // Nor another valid policy file (every one of them has the same CRC-32,
+    // 0x2144DF1C, as its last four bytes are the CRC-32 of the rest).
+    let other = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/energy-b0.1-r200.policy"),
+    )
+    .unwrap();
+    assert_eq!(crc32fast::hash(&other), 0x2144_DF1C);
+    std::fs::write(d.join("D/p.policy"), &other).unwrap();
+    let o = glider_in(&d, &["train", "--resume", "D", "--steps", "9000"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(d.join("D/p.policy")).unwrap(), other);
     std::fs::remove_dir_all(&d).ok();
 }
 

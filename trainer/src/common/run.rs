@@ -172,10 +172,15 @@ pub struct RunInfo {
     /// run is refused.
     #[serde(default)]
     pub run_id: String,
-    /// CRC-32 of the policy file this run exported last (a resume may
-    /// replace that file; any other existing file needs `--force`).
+    /// SHA-256 (hexadecimal) of the policy file this run exported last (a
+    /// resume may replace that file; any other existing file needs
+    /// `--force`). Not a CRC-32: every policy file ends with the CRC-32 of
+    /// what precedes it, so the CRC-32 of any whole valid policy file is the
+    /// same constant (0x2144DF1C) and could not tell the run's export from
+    /// another policy. A run directory from before this field (it recorded
+    /// `exported_crc`, now ignored) needs `--force` to replace its export.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exported_crc: Option<u32>,
+    pub exported_sha256: Option<String>,
     /// The sensor set the policy flies from in training and in the run's
     /// evaluations (`--sensors`; [`Shared::sensors`](crate::common::Shared::sensors)),
     /// if any: a resume restores it from here.
@@ -295,8 +300,8 @@ pub struct Resume {
 pub struct Trained<T> {
     /// The policy file written.
     pub out: PathBuf,
-    /// CRC-32 of its bytes.
-    pub policy_crc: u32,
+    /// SHA-256 of its bytes, hexadecimal ([`file_sha256`]).
+    pub policy_sha256: String,
     /// Its deterministic flight from the origin, f64 body.
     pub eval_f64: Flight,
     /// The same at f32.
@@ -458,7 +463,7 @@ impl<A: Algorithm> Run<A> {
             init_policy: f.init_policy,
             thread_pick,
             run_id: new_run_id(),
-            exported_crc: None,
+            exported_sha256: None,
             sensors: algo.config().shared().sensors.clone(),
         };
         Ok(Self {
@@ -553,9 +558,9 @@ impl<A: Algorithm> Run<A> {
         }
         // The run may replace the policy file it exported itself (same
         // bytes as it recorded); any other existing file needs --force.
-        let own = info.exported_crc.is_some_and(|crc| {
+        let own = info.exported_sha256.as_deref().is_some_and(|sha| {
             crate::fsio::read_regular(&info.out, crate::fsio::MAX_POLICY_BYTES)
-                .is_ok_and(|b| crc32fast::hash(&b) == crc)
+                .is_ok_and(|b| file_sha256(&b) == sha)
         });
         if !own {
             check_output(&info.out)?;
@@ -651,7 +656,7 @@ impl<A: Algorithm> Run<A> {
         saver.save(&algo, &mut info, &mut logs, &clock)?;
         let trained = export(algo, &dir, &info, &name, &evaluator.vset, test)?;
         // Remember what was exported, so that a resume may replace it.
-        info.exported_crc = Some(trained.policy_crc);
+        info.exported_sha256 = Some(trained.policy_sha256.clone());
         write_json(&dir.join("run.json"), &info)?;
         Ok(trained)
     }
@@ -759,7 +764,7 @@ fn export<A: Algorithm, T: Serialize>(
     };
     write_json(&info.out.with_extension("json"), &report)?;
     Ok(Trained {
-        policy_crc: crc32fast::hash(bytes.as_bytes()),
+        policy_sha256: file_sha256(bytes.as_bytes()),
         out: info.out.clone(),
         eval_f64,
         eval_f32,
@@ -769,4 +774,14 @@ fn export<A: Algorithm, T: Serialize>(
         test,
         wall_s: info.wall_s,
     })
+}
+
+/// SHA-256 of `bytes` as 64 lower-case hexadecimal digits: how a run
+/// recognises the policy file it exported ([`RunInfo::exported_sha256`]).
+pub fn file_sha256(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
 }
