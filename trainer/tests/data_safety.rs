@@ -115,6 +115,56 @@ fn a_fresh_training_into_a_run_directory_is_refused_and_resume_may_replace_its_o
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read(d.join("D/p.policy")).unwrap(), other);
+    // Nor a report of the user's beside a new --out (the resume writes
+    // NAME.json too), nor the run's own report once the user edited it.
+    std::fs::write(d.join("mine.json"), "{}").unwrap();
+    let o = glider_in(
+        &d,
+        &[
+            "train",
+            "--resume",
+            "D",
+            "--steps",
+            "9000",
+            "--out",
+            "mine.policy",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("mine.json"), "{}", stderr(&o));
+    assert!(!d.join("mine.policy").exists());
+    assert_eq!(std::fs::read(d.join("mine.json")).unwrap(), b"{}");
+    let o = glider_in(
+        &d,
+        &[
+            "train",
+            "--resume",
+            "D",
+            "--steps",
+            "9000",
+            "--out",
+            "ok.policy",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::write(d.join("ok.json"), "{\"edited\": true}").unwrap();
+    let o = glider_in(
+        &d,
+        &[
+            "train",
+            "--resume",
+            "D",
+            "--steps",
+            "9000",
+            "--out",
+            "ok.policy",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(d.join("ok.json")).unwrap(),
+        b"{\"edited\": true}"
+    );
     std::fs::remove_dir_all(&d).ok();
 }
 

@@ -181,6 +181,11 @@ pub struct RunInfo {
     /// `exported_crc`, now ignored) needs `--force` to replace its export.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exported_sha256: Option<String>,
+    /// SHA-256 (hexadecimal) of the JSON report written beside that policy
+    /// file (`NAME.json`): a resume may replace it only while it holds
+    /// these bytes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exported_report_sha256: Option<String>,
     /// The sensor set the policy flies from in training and in the run's
     /// evaluations (`--sensors`; [`Shared::sensors`](crate::common::Shared::sensors)),
     /// if any: a resume restores it from here.
@@ -302,6 +307,8 @@ pub struct Trained<T> {
     pub out: PathBuf,
     /// SHA-256 of its bytes, hexadecimal ([`file_sha256`]).
     pub policy_sha256: String,
+    /// SHA-256 of the JSON report written beside it.
+    pub report_sha256: String,
     /// Its deterministic flight from the origin, f64 body.
     pub eval_f64: Flight,
     /// The same at f32.
@@ -332,15 +339,18 @@ pub struct Run<A> {
     _lock: RunLock,
 }
 
-fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<(), RunError> {
+/// Writes `v` as pretty JSON (and a newline) to `path`, atomically; returns
+/// the SHA-256 of the bytes written ([`file_sha256`]).
+fn write_json<T: Serialize>(path: &Path, v: &T) -> Result<String, RunError> {
     let text = serde_json::to_string_pretty(v).map_err(|source| RunError::Json {
         path: path.to_path_buf(),
         source,
-    })?;
-    write_atomic(path, (text + "\n").as_bytes()).map_err(|source| RunError::Write {
+    })? + "\n";
+    write_atomic(path, text.as_bytes()).map_err(|source| RunError::Write {
         path: path.to_path_buf(),
         source,
-    })
+    })?;
+    Ok(file_sha256(text.as_bytes()))
 }
 
 /// The default name of a config trained by `algo`:
@@ -464,6 +474,7 @@ impl<A: Algorithm> Run<A> {
             thread_pick,
             run_id: new_run_id(),
             exported_sha256: None,
+            exported_report_sha256: None,
             sensors: algo.config().shared().sensors.clone(),
         };
         Ok(Self {
@@ -556,14 +567,21 @@ impl<A: Algorithm> Run<A> {
                 )));
             }
         }
-        // The run may replace the policy file it exported itself (same
-        // bytes as it recorded); any other existing file needs --force.
-        let own = info.exported_sha256.as_deref().is_some_and(|sha| {
-            crate::fsio::read_regular(&info.out, crate::fsio::MAX_POLICY_BYTES)
-                .is_ok_and(|b| file_sha256(&b) == sha)
-        });
-        if !own {
+        // The run may replace the policy file and the report it exported
+        // itself (same bytes as it recorded); any other existing file
+        // needs --force.
+        let own = |path: &Path, sha: Option<&str>| {
+            sha.is_some_and(|sha| {
+                crate::fsio::read_regular(path, crate::fsio::MAX_POLICY_BYTES)
+                    .is_ok_and(|b| file_sha256(&b) == sha)
+            })
+        };
+        if !own(&info.out, info.exported_sha256.as_deref()) {
             check_output(&info.out)?;
+        }
+        let report = info.out.with_extension("json");
+        if !own(&report, info.exported_report_sha256.as_deref()) {
+            check_output(&report)?;
         }
         crate::fsio::check_writable(&info.out)?;
         algo.config_mut().shared_mut().sensors = info.sensors.clone();
@@ -657,6 +675,7 @@ impl<A: Algorithm> Run<A> {
         let trained = export(algo, &dir, &info, &name, &evaluator.vset, test)?;
         // Remember what was exported, so that a resume may replace it.
         info.exported_sha256 = Some(trained.policy_sha256.clone());
+        info.exported_report_sha256 = Some(trained.report_sha256.clone());
         write_json(&dir.join("run.json"), &info)?;
         Ok(trained)
     }
@@ -762,9 +781,10 @@ fn export<A: Algorithm, T: Serialize>(
         test: &test,
         init_policy: info.init_policy.as_deref(),
     };
-    write_json(&info.out.with_extension("json"), &report)?;
+    let report_sha256 = write_json(&info.out.with_extension("json"), &report)?;
     Ok(Trained {
         policy_sha256: file_sha256(bytes.as_bytes()),
+        report_sha256,
         out: info.out.clone(),
         eval_f64,
         eval_f32,
