@@ -95,12 +95,18 @@ fn a_fresh_training_into_a_run_directory_is_refused_and_resume_may_replace_its_o
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--resume D"), "{}", stderr(&o));
     assert_eq!(snapshot(&d), before, "nothing changed");
+    // Resumes D to `steps`, exporting to `out` (the run's own by default).
+    let resume = |steps: &str, out: Option<&str>| {
+        let mut args = vec!["train", "--resume", "D", "--steps", steps];
+        args.extend(out.map(|o| ["--out", o]).into_iter().flatten());
+        glider_in(&d, &args)
+    };
     // The run's own export may be replaced by its resume.
-    let o = glider_in(&d, &["train", "--resume", "D", "--steps", "6000"]);
+    let o = resume("6000", None);
     assert!(o.status.success(), "{}", stderr(&o));
     // A file the user put there instead is not.
     std::fs::write(d.join("D/p.policy"), "mine").unwrap();
-    let o = glider_in(&d, &["train", "--resume", "D", "--steps", "9000"]);
+    let o = resume("9000", None);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(std::fs::read(d.join("D/p.policy")).unwrap(), b"mine");
     // Nor another valid policy file (every one of them has the same CRC-32,
@@ -111,55 +117,22 @@ fn a_fresh_training_into_a_run_directory_is_refused_and_resume_may_replace_its_o
     .unwrap();
     assert_eq!(crc32fast::hash(&other), 0x2144_DF1C);
     std::fs::write(d.join("D/p.policy"), &other).unwrap();
-    let o = glider_in(&d, &["train", "--resume", "D", "--steps", "9000"]);
+    let o = resume("9000", None);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--force"), "{}", stderr(&o));
     assert_eq!(std::fs::read(d.join("D/p.policy")).unwrap(), other);
     // Nor a report of the user's beside a new --out (the resume writes
     // NAME.json too), nor the run's own report once the user edited it.
     std::fs::write(d.join("mine.json"), "{}").unwrap();
-    let o = glider_in(
-        &d,
-        &[
-            "train",
-            "--resume",
-            "D",
-            "--steps",
-            "9000",
-            "--out",
-            "mine.policy",
-        ],
-    );
+    let o = resume("9000", Some("mine.policy"));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("mine.json"), "{}", stderr(&o));
     assert!(!d.join("mine.policy").exists());
     assert_eq!(std::fs::read(d.join("mine.json")).unwrap(), b"{}");
-    let o = glider_in(
-        &d,
-        &[
-            "train",
-            "--resume",
-            "D",
-            "--steps",
-            "9000",
-            "--out",
-            "ok.policy",
-        ],
-    );
+    let o = resume("9000", Some("ok.policy"));
     assert!(o.status.success(), "{}", stderr(&o));
     std::fs::write(d.join("ok.json"), "{\"edited\": true}").unwrap();
-    let o = glider_in(
-        &d,
-        &[
-            "train",
-            "--resume",
-            "D",
-            "--steps",
-            "9000",
-            "--out",
-            "ok.policy",
-        ],
-    );
+    let o = resume("9000", Some("ok.policy"));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(
         std::fs::read(d.join("ok.json")).unwrap(),
